@@ -21,7 +21,7 @@ from .bezout import (best_grouping, multihomogeneous_bezout_number,
                      total_degree_bezout_number)
 from .start import StartSystem, linear_product_start_system, total_degree_start_system
 from .homotopy import StraightLineHomotopy, WorkingSystem, homogenize, random_gamma, random_patches
-from .tracker import CONSERVATIVE, DEFAULT, FAST, TrackCode, TrackerOptions, track
+from .tracker import CONSERVATIVE, DEFAULT, FAST, TrackCode, TrackerOptions, track, track_waypoints
 from .endgame import EndgameOptions, cauchy_endgame
 from .jumps import find_jumps
 from .result import PathResult, PathStatus, SolveResult
@@ -32,7 +32,7 @@ __all__ = [
     "total_degree_bezout_number", "multihomogeneous_bezout_number", "best_grouping",
     "StartSystem", "linear_product_start_system", "total_degree_start_system",
     "StraightLineHomotopy", "WorkingSystem", "homogenize", "random_patches", "random_gamma",
-    "TrackerOptions", "TrackCode", "track", "DEFAULT", "CONSERVATIVE", "FAST",
+    "TrackerOptions", "TrackCode", "track", "track_waypoints", "DEFAULT", "CONSERVATIVE", "FAST",
     "EndgameOptions", "cauchy_endgame", "find_jumps",
     "PathStatus", "PathResult", "SolveResult",
     "SolverOptions", "solve", "solve_homotopy", "parameter_homotopy", "system_bounds",

@@ -9,9 +9,11 @@ converges geometrically).  Repeating at radii ``r, r * ratio, ...`` until two
 estimates agree gives the endpoint of a singular path, whose Jacobian at
 ``t = 0`` is singular so that plain tracking cannot reach it.
 
-The loops are chords between ``samples_per_loop`` equispaced points on the
-circle, each tracked by :func:`homotopy.tracker.track` on all endgame paths
-at once.
+Each loop is one call of the compiled tracker through the
+``samples_per_loop + 1`` points of the circle (chords between them), for all
+endgame paths at once.  The samples are averaged in the fixed affine chart of
+the homotopy's patches (the tracker's own unit-norm representatives carry a
+phase that need not return after a loop).
 
 References
 ----------
@@ -25,9 +27,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .tracker import DEFAULT, TrackCode, TrackerOptions, track
+from .tracker import DEFAULT, TrackCode, TrackerOptions, track, track_waypoints
 
-__all__ = ["EndgameOptions", "EndgameResult", "cauchy_endgame"]
+__all__ = ["EndgameOptions", "EndgameResult", "cauchy_endgame", "to_chart"]
 
 
 @dataclass(frozen=True)
@@ -65,7 +67,7 @@ class EndgameResult:
 
     Attributes
     ----------
-    x : (N, P, n)  limit estimate
+    x : (N, P, n)  limit estimate (in the chart of the homotopy's patches)
     winding : int winding number (0 where the loops did not close)
     converged : bool  two successive estimates agreed to ``tol``
     accuracy : relative difference of the last two estimates
@@ -79,12 +81,40 @@ class EndgameResult:
     radius: np.ndarray
 
 
+def to_chart(X, groups, patches) -> np.ndarray:
+    """Scale every group of ``X`` (N, ..., n) so that its patch value is 1.
+
+    ``patches`` has shape (N or 1, n_groups, n).
+    """
+    X = np.array(X, dtype=np.complex128, copy=True)
+    A = np.asarray(patches)
+    lead = (A.shape[0],) + (1,) * (X.ndim - 2)
+    for g, idx in enumerate(groups):
+        idx = list(idx)
+        a = A[:, g, idx].reshape(lead + (len(idx),))
+        s = (X[..., idx] * a).sum(axis=-1, keepdims=True)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            X[..., idx] /= s
+    return X
+
+
 def _rel(a, b):
     return np.linalg.norm(a - b, axis=-1) / (1.0 + np.linalg.norm(b, axis=-1))
 
 
+def _chart_patches(homotopy):
+    if homotopy.patches is not None:
+        return homotopy.patches
+    rng = np.random.default_rng(0)       # a fixed generic chart; any generic one will do
+    A = np.zeros((1, len(homotopy.groups), homotopy.n), dtype=np.complex128)
+    for g, idx in enumerate(homotopy.groups):
+        v = rng.standard_normal(len(idx)) + 1j * rng.standard_normal(len(idx))
+        A[0, g, list(idx)] = v / np.linalg.norm(v)
+    return A
+
+
 def cauchy_endgame(homotopy, x, active, options: EndgameOptions = EndgameOptions(),
-                   tracker_options: TrackerOptions = DEFAULT) -> EndgameResult:
+                   tracker_options: TrackerOptions = DEFAULT, threads=None) -> EndgameResult:
     """Run the Cauchy endgame on the paths marked ``active``.
 
     Parameters
@@ -95,6 +125,7 @@ def cauchy_endgame(homotopy, x, active, options: EndgameOptions = EndgameOptions
     active : ndarray of bool (N, P)
     options : EndgameOptions
     tracker_options : TrackerOptions
+    threads : int, optional
 
     Returns
     -------
@@ -102,14 +133,16 @@ def cauchy_endgame(homotopy, x, active, options: EndgameOptions = EndgameOptions
     """
     o = options
     N, P, n = x.shape
-    est = np.array(x, copy=True)
+    groups = homotopy.groups
+    A = _chart_patches(homotopy)
+    cur = to_chart(x, groups, A)
+    est = cur.copy()
     winding = np.zeros((N, P), dtype=np.int64)
     converged = np.zeros((N, P), dtype=bool)
     accuracy = np.full((N, P), np.inf)
     radius = np.full((N, P), o.start_radius)
-    live = active.copy()
+    live = np.asarray(active, dtype=bool).copy()
     prev = None
-    cur = np.array(x, copy=True)
     r = o.start_radius
     K = o.samples_per_loop
     for rnd in range(o.max_rounds):
@@ -122,43 +155,43 @@ def cauchy_endgame(homotopy, x, active, options: EndgameOptions = EndgameOptions
         ok = live.copy()
         pos = cur.copy()
         spread = np.zeros((N, P))
+        circle = r * np.exp(2j * np.pi * np.arange(K + 1) / K)
         for loop in range(o.max_winding):
             todo = ok & ~closed
             if not todo.any():
                 break
-            for k in range(K):
-                ta = r * np.exp(2j * np.pi * k / K)
-                tb = r * np.exp(2j * np.pi * (k + 1) / K)
-                st = track(homotopy, pos, ta, tb, tracker_options, active=todo)
-                good = st.code == TrackCode.REACHED
-                ok &= ~todo | good
-                todo &= good
-                pos = np.where(todo[..., None], st.x, pos)
-                total = np.where(todo[..., None], total + pos, total)
-                spread = np.where(todo, np.maximum(spread, _rel(pos, start)), spread)
+            st = track_waypoints(homotopy, np.where(np.isfinite(pos), pos, 0), circle, tracker_options,
+                                 active=todo, keep_waypoints=True, threads=threads)
+            good = st.code == TrackCode.REACHED
+            ok &= ~todo | good
+            todo &= good
+            W = to_chart(st.x_waypoints[:, :, 1:], groups, A)
+            t4 = todo[..., None]
+            pos = np.where(t4, W[:, :, -1], pos)
+            total = np.where(t4, total + W.sum(axis=2), total)
+            dist = np.linalg.norm(W - start[:, :, None], axis=-1) / (1 + np.linalg.norm(start, axis=-1))[..., None]
+            spread = np.where(todo, np.maximum(spread, dist.max(axis=-1)), spread)
             loops += todo
             back = _rel(pos, start)
-            now_closed = todo & ((back < 1e-7) | (back < 1e-3 * spread))
-            closed |= now_closed
-        newest = np.where((closed & ok)[..., None], total / np.maximum(loops * K, 1)[..., None], est)
+            closed |= todo & ((back < 1e-7) | (back < 1e-3 * spread))
+        ce = (closed & ok)[..., None]
+        newest = np.where(ce, total / np.maximum(loops * K, 1)[..., None], est)
         winding = np.where(closed & ok, loops, winding)
         if prev is not None:
             acc = _rel(newest, prev)
             accuracy = np.where(closed & ok, acc, accuracy)
-            done = closed & ok & (acc < o.tol)
-            converged |= done & live
+            converged |= closed & ok & (acc < o.tol) & live
         est = np.where((closed & ok & live)[..., None], newest, est)
         radius = np.where(live, r, radius)
         live &= ok & closed & ~converged
-        prev = np.where((closed & ok)[..., None], newest, est)
+        prev = np.where(ce, newest, est)
         if not live.any() or rnd == o.max_rounds - 1:
             break
         # move inward along the real axis
         r_new = r * o.ratio
-        st = track(homotopy, start, r, r_new, tracker_options, active=live)
-        moved = st.code == TrackCode.REACHED
-        live &= moved
-        cur = np.where(live[..., None], st.x, start)
+        st = track(homotopy, np.where(np.isfinite(start), start, 0), r, r_new, tracker_options,
+                   active=live, threads=threads)
+        live &= st.code == TrackCode.REACHED
+        cur = np.where(live[..., None], to_chart(st.x, groups, A), start)
         r = r_new
-    return EndgameResult(x=est, winding=winding, converged=converged, accuracy=accuracy,
-                         radius=radius)
+    return EndgameResult(x=est, winding=winding, converged=converged, accuracy=accuracy, radius=radius)

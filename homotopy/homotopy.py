@@ -39,9 +39,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .system import PolynomialSystem, VariableGroup, _Compiled
+from .system import PolynomialSystem, VariableGroup
 
-__all__ = ["WorkingSystem", "homogenize", "random_patches", "random_gamma", "StraightLineHomotopy"]
+__all__ = ["WorkingSystem", "homogenize", "random_patches", "random_gamma", "HomotopyStructure",
+           "homotopy_structure", "StraightLineHomotopy"]
 
 
 @dataclass
@@ -208,20 +209,6 @@ def homogenize(system: PolynomialSystem, mode: str = "multihomogeneous", rng=Non
                          homogenizer=tuple(homog), added_equations=added)
 
 
-_COMPILED_CACHE: dict = {}
-
-
-def _compiled_for(E, eq, m) -> _Compiled:
-    """A cached :class:`_Compiled` for a term structure (coefficients are not part of it)."""
-    key = (E.shape, E.tobytes(), eq.tobytes(), m)
-    c = _COMPILED_CACHE.get(key)
-    if c is None:
-        if len(_COMPILED_CACHE) > 64:
-            _COMPILED_CACHE.clear()
-        c = _COMPILED_CACHE[key] = _Compiled(E, eq, m)
-    return c
-
-
 def random_patches(groups, n, rng) -> np.ndarray:
     """Random complex patch rows, shape (n_groups, n), unit norm per group."""
     A = np.zeros((len(groups), n), dtype=np.complex128)
@@ -236,80 +223,226 @@ def random_gamma(rng) -> complex:
     return complex(np.exp(2j * np.pi * rng.random()))
 
 
-class StraightLineHomotopy:
-    """``H(x, t) = [(1 - t) F(x) + t gamma G(x); A x - 1]``, batched over instances.
+@dataclass(frozen=True)
+class HomotopyStructure:
+    """The coefficient-free structure of ``(1 - t) F + t gamma G`` in working coordinates.
+
+    The terms of ``F`` and ``G`` are merged: a term ``(equation, exponent)``
+    that occurs in both is one term whose coefficient is affine in ``t``.
+
+    Attributes
+    ----------
+    program : homotopy._core_ext.Program
+        The compiled evaluator (monomial tree, terms, Jacobian entries).
+    exponents : ndarray of int (U, n)
+    equation : ndarray of int (U,)
+    groups : tuple of tuple of int
+        Working variable groups, all projective.
+    group_of : ndarray of int (n,)
+    target_index, start_index : ndarray of int
+        Position in the merged term list of each term of ``F`` and of ``G``.
+    """
+
+    program: object
+    exponents: np.ndarray
+    equation: np.ndarray
+    groups: tuple
+    group_of: np.ndarray
+    target_index: np.ndarray
+    start_index: np.ndarray
+    target_unique: bool
+    start_unique: bool
+
+    @property
+    def n(self) -> int:
+        return self.exponents.shape[1]
+
+    @property
+    def n_equations(self) -> int:
+        return self.program.m
+
+    @property
+    def n_terms(self) -> int:
+        return len(self.equation)
+
+
+_STRUCTURES: dict = {}
+
+
+def homotopy_structure(target: PolynomialSystem, start: PolynomialSystem = None) -> HomotopyStructure:
+    """The merged, compiled structure of a homotopy from ``start`` to ``target`` (cached).
 
     Parameters
     ----------
     target, start : PolynomialSystem
-        Same working variables and number of equations.
+        Same variables and equations; every group projective (working
+        coordinates).  ``start`` defaults to ``target`` (parameter homotopies).
+    """
+    start = target if start is None else start
+    if target.n_variables != start.n_variables or target.n_equations != start.n_equations:
+        raise ValueError("start must have the same variables and number of equations as target")
+    groups = tuple(tuple(g.indices) for g in target.groups)
+    if not all(g.projective for g in target.groups):
+        raise ValueError("target: every group must be projective (use homogenize first)")
+    key = (target.term_exponents.tobytes(), target.term_equation.tobytes(),
+           start.term_exponents.tobytes(), start.term_equation.tobytes(), groups,
+           target.n_variables, target.n_equations, start is target)
+    s = _STRUCTURES.get(key)
+    if s is not None:
+        return s
+    n, m = target.n_variables, target.n_equations
+    tF = len(target.term_equation)
+    if start is target:
+        # a parameter homotopy: the same terms; only sort them by equation (stably)
+        order = np.argsort(target.term_equation, kind="stable")
+        uniq = np.concatenate([target.term_equation[order, None], target.term_exponents[order]], axis=1)
+        inverse = np.empty(2 * tF, dtype=np.int64)
+        inverse[order] = np.arange(tF)
+        inverse[tF + order] = np.arange(tF)
+    else:
+        rows = np.concatenate([np.concatenate([target.term_equation[:, None], target.term_exponents], axis=1),
+                               np.concatenate([start.term_equation[:, None], start.term_exponents], axis=1)])
+        uniq, inverse = np.unique(rows, axis=0, return_inverse=True)
+        inverse = inverse.ravel()
+    group_of = np.zeros(n, dtype=np.int64)
+    for g, idx in enumerate(groups):
+        group_of[list(idx)] = g
+    if len(groups) + m != n:
+        raise ValueError(f"target: {m} equations in {n} variables need {n - m} projective groups, "
+                         f"got {len(groups)}")
+    from .tracker import compile_program
+    program = compile_program(uniq[:, 1:], uniq[:, 0], m, group_of)
+    iF, iG = inverse[:tF], inverse[tF:]
+    s = HomotopyStructure(program=program, exponents=uniq[:, 1:], equation=uniq[:, 0], groups=groups,
+                          group_of=group_of, target_index=iF, start_index=iG,
+                          target_unique=len(np.unique(iF)) == len(iF),
+                          start_unique=len(np.unique(iG)) == len(iG))
+    if len(_STRUCTURES) > 128:
+        _STRUCTURES.clear()
+    _STRUCTURES[key] = s
+    return s
+
+
+def _scatter(index, unique, coef, width):
+    coef = np.atleast_2d(coef)
+    out = np.zeros((coef.shape[0], width), dtype=np.complex128)
+    if unique:
+        out[:, index] = coef
+    else:
+        np.add.at(out, (slice(None), index), coef)
+    return out
+
+
+class StraightLineHomotopy:
+    """``H(x, t) = (1 - t) F(x) + t gamma G(x)``, batched over instances.
+
+    Every coefficient of ``H`` is affine in ``t``: ``c(t) = a + t delta``
+    with ``a`` the coefficients of ``F`` and ``delta = gamma b - a``, ``b``
+    those of ``G``.  The compiled tracker adds one moving orthogonal patch row
+    per variable group; ``patches`` (fixed random rows) only define the
+    chart of the start roots and of :meth:`evaluate`.
+
+    Parameters
+    ----------
+    target, start : PolynomialSystem
+        Same working variables and number of equations; all groups projective.
     target_coefficients : ndarray, shape (N, n_terms_target) or (n_terms_target,)
         Term coefficients of ``F`` per instance (``target.coefficients(p)``).
+        Each equation is scaled to unit coefficient norm, per instance
+        (``equation_scale``).
     start_coefficients : ndarray, shape (N, n_terms_start) or (n_terms_start,)
     gamma : complex or ndarray of shape (N,)
-    patches : ndarray, shape (N, m, n) or (m, n)
-        Patch rows; the patch equations are ``patches @ x = 1``.
+    patches : ndarray, shape (N, n_groups, n) or (n_groups, n), optional
+        Fixed patch rows (``patches @ x = 1``).
 
     Notes
     -----
-    ``evaluate(x, t)`` costs one monomial-tree evaluation, one batched
-    ``matmul`` with the per-instance target matrices (values and Jacobian of
-    ``F``) and, when all instances share the start system, one 2-D ``matmul``
-    for ``G`` (otherwise a second batched one).
+    A parameter homotopy (Morgan-Sommese) is the case ``G = F(.; p0)``, and
+    :meth:`from_structure` builds one from coefficient arrays directly.
     """
 
     def __init__(self, target: PolynomialSystem, start: PolynomialSystem, target_coefficients,
-                 start_coefficients, gamma, patches):
-        if target.n_variables != start.n_variables or target.n_equations != start.n_equations:
-            raise ValueError("start must have the same variables and number of equations as target")
-        self.n = n = target.n_variables
-        self.n_equations = m = target.n_equations
+                 start_coefficients, gamma=1.0, patches=None):
+        structure = homotopy_structure(target, start)
+        m = target.n_equations
         cF = np.atleast_2d(np.asarray(target_coefficients, dtype=np.complex128))
         cG = np.atleast_2d(np.asarray(start_coefficients, dtype=np.complex128))
-        N = max(cF.shape[0], cG.shape[0])
-        cF = np.broadcast_to(cF, (N, cF.shape[1]))
-        # scale each target equation to unit coefficient norm, per instance
-        sF = np.zeros((N, m))
+        if cF.shape[1] != len(target.term_equation) or cG.shape[1] != len(start.term_equation):
+            raise ValueError("target_coefficients and start_coefficients must have one entry per term")
+        sF = np.zeros((cF.shape[0], m))
         np.add.at(sF.T, target.term_equation, (np.abs(cF) ** 2).T)
         sF = np.sqrt(np.maximum(sF, 1e-300))
         cF = cF / sF[:, target.term_equation]
-        self.equation_scale = sF
-        E = np.concatenate([target.term_exponents, start.term_exponents], axis=0)
-        eq = np.concatenate([target.term_equation, start.term_equation + m])
-        self.compiled = c = _compiled_for(E, eq, 2 * m)
-        TF = cF.shape[1]
-        zF = np.zeros((N, cG.shape[1]), dtype=np.complex128)
-        zG = np.zeros((cG.shape[0], TF), dtype=np.complex128)
-        fF = np.concatenate([cF, zF], axis=1)
-        fG = np.concatenate([zG, cG], axis=1)
-        # per instance (N, nu, m + mn) for F; for G shared (1, ...) when the start is common
-        self.KF = np.ascontiguousarray(np.concatenate(
-            [c.value_matrix(fF)[..., :m], c.jacobian_matrix(fF)[..., :m * n]], axis=-1))
-        self.KG = np.ascontiguousarray(np.concatenate(
-            [c.value_matrix(fG)[..., m:], c.jacobian_matrix(fG)[..., m * n:]], axis=-1))
+        U = structure.n_terms
+        a = _scatter(structure.target_index, structure.target_unique, cF, U)
+        b = _scatter(structure.start_index, structure.start_unique, cG, U)
+        self._set(structure, a, b, gamma, patches, sF)
+
+    @classmethod
+    def from_structure(cls, structure: HomotopyStructure, a, b, gamma=1.0, patches=None,
+                       equation_scale=None) -> "StraightLineHomotopy":
+        """A homotopy from merged coefficient arrays ``a`` (target) and ``b`` (start), each (N or 1, U)."""
+        h = object.__new__(cls)
+        a = np.atleast_2d(np.asarray(a, dtype=np.complex128))
+        b = np.atleast_2d(np.asarray(b, dtype=np.complex128))
+        if a.shape[1] != structure.n_terms or b.shape[1] != structure.n_terms:
+            raise ValueError(f"a and b must have {structure.n_terms} columns")
+        h._set(structure, a, b, gamma, patches, equation_scale)
+        return h
+
+    def _set(self, structure, a, b, gamma, patches, equation_scale):
+        self.structure = structure
+        self.program = structure.program
+        self.n = structure.n
+        self.n_equations = structure.n_equations
+        N = max(a.shape[0], b.shape[0], np.size(gamma))
+        self.a = np.ascontiguousarray(a)
+        self.b = np.ascontiguousarray(b)
         self.gamma = np.broadcast_to(np.asarray(gamma, dtype=np.complex128), (N,)).copy()
-        A = np.asarray(patches, dtype=np.complex128)
-        if A.ndim == 2:
-            A = A[None]
-        if A.shape[1] + m != n:
-            raise ValueError(f"patches: need {n - m} patch rows for {m} equations in {n} variables")
-        self.patches = np.ascontiguousarray(A)
+        self.delta = np.ascontiguousarray(self.gamma[:, None] * self.b - self.a)
+        if patches is not None:
+            A = np.asarray(patches, dtype=np.complex128)
+            A = A[None] if A.ndim == 2 else A
+            if A.shape[1:] != (len(structure.groups), self.n):
+                raise ValueError(f"patches must have shape (N, {len(structure.groups)}, {self.n})")
+            self.patches = np.ascontiguousarray(A)
+        else:
+            self.patches = None
+        self.equation_scale = (np.ones((N, self.n_equations)) if equation_scale is None
+                               else np.broadcast_to(equation_scale, (N, self.n_equations)))
         self.n_instances = N
 
+    @property
+    def groups(self):
+        return self.structure.groups
+
+    @property
+    def patch_vector(self) -> np.ndarray:
+        """The fixed patch rows as one vector per instance (N or 1, n)."""
+        if self.patches is None:
+            raise ValueError("this homotopy has no fixed patches")
+        return self.patches.sum(axis=1)
+
     def select(self, instances) -> "StraightLineHomotopy":
-        """The homotopy restricted to some instances (a view of the coefficient arrays)."""
+        """The homotopy restricted to some instances."""
         h = object.__new__(StraightLineHomotopy)
         h.__dict__.update(self.__dict__)
-        h.KF = self.KF[instances]
-        h.KG = self.KG if len(self.KG) == 1 else self.KG[instances]
+        pick = lambda v: v if len(v) == 1 else v[instances]
+        h.a, h.b = np.ascontiguousarray(pick(self.a)), np.ascontiguousarray(pick(self.b))
         h.gamma = self.gamma[instances]
-        h.patches = self.patches if len(self.patches) == 1 else self.patches[instances]
+        h.delta = np.ascontiguousarray(pick(self.delta)) if len(self.delta) > 1 else self.delta
+        h.patches = None if self.patches is None else np.ascontiguousarray(pick(self.patches))
         h.equation_scale = self.equation_scale[instances]
         h.n_instances = len(h.gamma)
         return h
 
+    def with_gamma(self, gamma) -> "StraightLineHomotopy":
+        """The same homotopy with another gamma (per instance)."""
+        return StraightLineHomotopy.from_structure(self.structure, self.a, self.b, gamma, self.patches,
+                                                   self.equation_scale)
+
     def evaluate(self, x, t):
-        """Values, Jacobian and t-derivative.
+        """Values, Jacobian and t-derivative, with the fixed patch rows.
 
         Parameters
         ----------
@@ -322,26 +455,10 @@ class StraightLineHomotopy:
         J : (N, P, n, n)
         Ht : (N, P, n)
         """
-        m, n = self.n_equations, self.n
-        V = self.compiled.monomials(x)
-        YF = np.matmul(V, self.KF)
-        if len(self.KG) == 1:   # common start system: one 2-D product for all instances
-            YG = (V.reshape(-1, V.shape[-1]) @ self.KG[0]).reshape(YF.shape)
-        else:
-            YG = np.matmul(V, self.KG)
-        g = self.gamma[:, None, None]
-        Y = (1.0 - t)[..., None] * YF + (t[..., None] * g) * YG
-        H = np.empty(x.shape, dtype=np.complex128)
-        Ht = np.zeros(x.shape, dtype=np.complex128)
-        J = np.empty(x.shape + (n,), dtype=np.complex128)
-        H[..., :m] = Y[..., :m]
-        J[..., :m, :] = Y[..., m:].reshape(x.shape[:-1] + (m, n))
-        Ht[..., :m] = g * YG[..., :m] - YF[..., :m]
-        H[..., m:] = np.matmul(x, np.swapaxes(self.patches, -1, -2)) - 1.0
-        J[..., m:, :] = self.patches[:, None, :, :]
-        return H, J, Ht
+        from .tracker import evaluate
+        return evaluate(self, x, t)
 
     def target_residual(self, x):
         """``max |F_k(x)|`` (scaled equations) at t = 0, shape (N, P)."""
-        H, _, _ = self.evaluate(x, np.zeros(x.shape[:-1], dtype=np.complex128))
+        H, _, _ = self.evaluate(x, np.zeros(np.shape(x)[:-1], dtype=np.complex128))
         return np.abs(H[..., :self.n_equations]).max(axis=-1)

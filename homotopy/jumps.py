@@ -6,55 +6,104 @@ path.  Two paths whose endpoints are the *same non-singular root* therefore
 prove that at least one of them jumped onto another path.  The solver
 re-tracks every path of such a cluster from its start point with tighter
 settings (:data:`homotopy.tracker.CONSERVATIVE`) and, if the clusters persist,
-the whole instance with a fresh gamma (:func:`homotopy.solve.solve`).
+the whole instance with a fresh gamma (:func:`homotopy.solve.solve_homotopy`).
 
 Singular endpoints may legitimately coincide (a root of multiplicity ``k``
 ends ``k`` paths), so only endpoints flagged non-singular take part.
+
+Points are compared in the product of projective spaces of the working
+variable groups with a rounding-safe distance: per group, the minimum over
+phases ``phi`` of ``|y / |y| - e^{i phi} x / |x||``, the largest over the
+groups.  The textbook ``sqrt(1 - |<x, y>|^2)`` cancels and cannot resolve
+distances below about 1.5e-8, so two copies of one root could pass as
+distinct; this one resolves down to rounding level.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["duplicate_clusters", "find_jumps"]
+from .tracker import coincidences
+
+__all__ = ["projective_distance", "duplicate_clusters", "find_jumps"]
+
+EPS = np.finfo(float).eps
 
 
-def duplicate_clusters(points, mask, tol: float = 1e-7) -> np.ndarray:
+def projective_distance(X, Y, groups) -> np.ndarray:
+    """Rounding-safe distance of points of a product of projective spaces.
+
+    Parameters
+    ----------
+    X, Y : ndarray of complex (..., n)
+        Broadcastable point arrays (any scaling per group).
+    groups : sequence of sequence of int
+
+    Returns
+    -------
+    ndarray (...)
+        The largest over the groups of ``min_phi |y_g/|y_g| - e^{i phi} x_g/|x_g||``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.array([1.0, 2.0j, 0.5, 1.0])
+    >>> float(projective_distance(x, (3 - 4j) * x, [(0, 1), (2, 3)]))   # the same point
+    0.0
+    """
+    X, Y = np.broadcast_arrays(np.asarray(X, dtype=np.complex128), np.asarray(Y, dtype=np.complex128))
+    out = np.zeros(X.shape[:-1])
+    for idx in groups:
+        idx = list(idx)
+        x, y = X[..., idx], Y[..., idx]
+        x = x / np.linalg.norm(x, axis=-1, keepdims=True)
+        y = y / np.linalg.norm(y, axis=-1, keepdims=True)
+        ip = np.einsum("...i,...i->...", np.conj(x), y)
+        a = np.abs(ip)
+        ph = np.where(a > 0, ip / np.where(a > 0, a, 1.0), 1.0)
+        out = np.maximum(out, np.linalg.norm(y - x * ph[..., None], axis=-1))
+    return out
+
+
+def _group_of(groups, n):
+    g = np.zeros(n, dtype=np.int64)
+    for k, idx in enumerate(groups):
+        g[list(idx)] = k
+    return g
+
+
+def duplicate_tolerance(condition, tol):
+    """Distance below which two endpoints coincide: ``tol``, or rounding times the condition number."""
+    return np.maximum(tol, 64.0 * EPS * np.where(np.isfinite(condition), condition, 0.0))
+
+
+def duplicate_clusters(points, mask, groups, tol=1e-8) -> np.ndarray:
     """Label clusters of coinciding points.
 
     Parameters
     ----------
     points : ndarray (N, P, n)
-        Endpoints, compared in a scale-free way: each is divided by its norm
-        after fixing the phase of its largest coordinate, so the test works
-        for homogeneous coordinates in any patch.
+        Endpoints in working coordinates (any scaling per group).
     mask : ndarray of bool (N, P)
         Points that take part (non-singular endpoints).
-    tol : float
-        Relative distance below which two points coincide.
+    groups : sequence of sequence of int
+        The working variable groups (all projective).
+    tol : float or ndarray (N, P)
+        Distance below which two points coincide (the larger of the two
+        points' tolerances applies).
 
     Returns
     -------
     ndarray of int (N, P)
         ``-1`` for points in no cluster, else a cluster label (per instance,
-        the index of the cluster's first member).
+        the smallest index of a point of the cluster).
     """
     X = np.asarray(points)
-    N, P, n = X.shape
-    Z = _canonical(X)
-    D = np.linalg.norm(Z[:, :, None, :] - Z[:, None, :, :], axis=-1)
-    close = (D < tol) & mask[:, :, None] & mask[:, None, :]
-    close &= ~np.eye(P, dtype=bool)[None]
-    labels = np.full((N, P), -1, dtype=np.int64)
-    # first member of each cluster: the smallest index it is close to (or itself)
-    has = close.any(axis=2)
-    first = np.where(close, np.arange(P)[None, None, :], P).min(axis=2)
-    first = np.minimum(first, np.arange(P)[None, :])
-    labels[has] = first[has]
+    labels, _ = coincidences(X, _group_of(groups, X.shape[-1]), mask, tol)
     return labels
 
 
-def find_jumps(points, nonsingular, tol: float = 1e-7):
+def find_jumps(points, nonsingular, groups, tol=1e-8):
     """Paths involved in a suspected jump.
 
     Returns
@@ -65,18 +114,8 @@ def find_jumps(points, nonsingular, tol: float = 1e-7):
         Per instance, the number of surplus paths (cluster size minus one,
         summed over clusters): a lower bound on the number of jumps.
     """
-    labels = duplicate_clusters(points, nonsingular, tol)
+    labels = duplicate_clusters(points, nonsingular, groups, tol)
     involved = labels >= 0
-    n_clusters = np.array([len(np.unique(l[l >= 0])) for l in labels], dtype=np.int64)
-    n_jumps = involved.sum(axis=1) - n_clusters
-    return involved, n_jumps
-
-
-def _canonical(X):
-    """Scale each point to unit norm with its largest coordinate real positive."""
-    nrm = np.linalg.norm(X, axis=-1, keepdims=True)
-    Y = X / np.where(nrm > 0, nrm, 1.0)
-    k = np.argmax(np.abs(Y), axis=-1)
-    piv = np.take_along_axis(Y, k[..., None], axis=-1)
-    ph = np.where(np.abs(piv) > 0, piv / np.abs(piv), 1.0)
-    return Y / ph
+    P = labels.shape[1]
+    n_clusters = (labels == np.arange(P)[None, :]).sum(axis=1)
+    return involved, involved.sum(axis=1) - n_clusters

@@ -9,34 +9,48 @@ parameter homotopies build on.
 
 Pipeline per path (all paths and instances advance together):
 
-1. track from ``t = 1`` to the endgame radius ``t_e`` (default 0.1);
-2. track from ``t_e`` to 0 and refine with Newton at ``t = 0``;
-3. paths that did not arrive, or arrived at an ill-conditioned point, run
+1. one call of the compiled tracker takes every path from ``t = 1``
+   through the endgame radius ``t_e`` (default 0.1, where the point is kept)
+   to ``t = 0`` and refines it there with Newton, reporting the residual and
+   the condition number;
+2. paths that did not arrive, or arrived at an ill-conditioned point, run
    the Cauchy endgame from ``t_e`` (winding number and limit);
-4. classify: at infinity (homogenising coordinate ~ 0), non-singular,
+3. classify: at infinity (homogenising coordinate ~ 0), non-singular,
    singular, or failed;
-5. path jumps: clusters of coinciding non-singular endpoints, and paths that
-   ended without a verdict, are re-tracked from their start points with
+4. path jumps: clusters of coinciding non-singular endpoints (under a
+   rounding-safe projective distance, and together with their images under
+   the homotopy's symmetries when it has any), and paths that ended without
+   a verdict, are re-tracked from their start points with
    :data:`~homotopy.tracker.CONSERVATIVE`; instances still inconsistent are
    re-run on every path with a fresh gamma (the better run is kept).
+
+Python orchestrates and works on whole arrays; a well-behaved instance costs
+one tracker call and one coincidence test.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
 from .bezout import multihomogeneous_bezout_number, total_degree_bezout_number
 from .endgame import EndgameOptions, cauchy_endgame
 from .homotopy import StraightLineHomotopy, homogenize, random_gamma, random_patches
-from .jumps import _canonical, find_jumps
+from .jumps import duplicate_tolerance, find_jumps, projective_distance
 from .result import STATUS_CODES, PathStatus, SolveResult
 from .start import linear_product_start_system, normalize_to_patches, total_degree_start_system
-from .tracker import CONSERVATIVE, DEFAULT, TrackCode, TrackerOptions, solve_batched, track
+from .tracker import CONSERVATIVE, DEFAULT, TrackCode, TrackerOptions, refine, track_waypoints
 
 __all__ = ["SolverOptions", "solve", "solve_homotopy", "parameter_homotopy", "as_generator"]
+
+_SUCCESS = STATUS_CODES[PathStatus.SUCCESS]
+_SINGULAR = STATUS_CODES[PathStatus.SINGULAR]
+_FAILED = STATUS_CODES[PathStatus.FAILED]
+_MIN_STEP = STATUS_CODES[PathStatus.MIN_STEP_SIZE]
+_MAX_STEPS = STATUS_CODES[PathStatus.MAX_STEPS]
+_AT_INFINITY = STATUS_CODES[PathStatus.AT_INFINITY]
 
 
 def as_generator(seed):
@@ -64,8 +78,8 @@ class SolverOptions:
         :data:`~homotopy.tracker.CONSERVATIVE`.
     endgame : EndgameOptions
     singular_condition : float
-        Condition number (at the unit-norm representative, see
-        :func:`refine_at_zero`) above which an endpoint is singular: in double
+        Condition number (Frobenius, at the unit-norm representative with
+        orthogonal patch rows) above which an endpoint is singular: in double
         precision a root that close to singular cannot be told from a
         multiple one. Default 1e8.
     at_infinity_tol : float
@@ -73,13 +87,14 @@ class SolverOptions:
     residual_tol : float
         Largest scaled residual of a non-singular endpoint. Default 1e-9.
     duplicate_tol : float
-        Relative distance at which two non-singular endpoints coincide.
-        Default 1e-7.
+        Projective distance below which two non-singular endpoints coincide
+        (raised to ``64 eps cond`` for ill-conditioned ones). Default 1e-8.
     max_repair_rounds : int
         Rounds of re-tracking with a fresh gamma after the tight re-track.
         Default 2.
     refine_iterations : int
-        Newton iterations at ``t = 0``. Default 3.
+        Newton iterations at ``t = 0``. Default 3 (fewer when a correction
+        reaches rounding level).
     singular_residual_tol : float
         Largest scaled residual of a singular endpoint (the endgame limit is
         less accurate than a Newton-refined root); a converged endgame limit
@@ -89,6 +104,8 @@ class SolverOptions:
         is at infinity when ``|h|/|x|`` decays at least like ``t**v`` for this
         ``v`` (estimated between the endgame radius and the last point).
         Default 0.1.
+    threads : int or None
+        Threads of the compiled tracker; None for every core of the process.
     """
 
     tracker: TrackerOptions = DEFAULT
@@ -97,45 +114,12 @@ class SolverOptions:
     singular_condition: float = 1e8
     at_infinity_tol: float = 1e-7
     residual_tol: float = 1e-9
-    duplicate_tol: float = 1e-7
+    duplicate_tol: float = 1e-8
     max_repair_rounds: int = 2
     refine_iterations: int = 3
     infinity_valuation: float = 0.1
     singular_residual_tol: float = 1e-6
-
-
-def refine_at_zero(h: StraightLineHomotopy, x, iterations=3):
-    """Newton on the target system (with patches) at ``t = 0``.
-
-    Returns the refined points, and three scale-free quality measures: the
-    residual (max-norm of the scaled equations) and the Jacobian condition
-    number at the representative with every group of unit norm, the Jacobian
-    there bordered by the orthogonal patch rows ``conj(x_g)`` (so neither
-    depends on the random patch), and the relative size of the last Newton
-    step.
-    """
-    t = np.zeros(x.shape[:-1], dtype=np.complex128)
-    step = np.full(x.shape[:-1], np.inf)
-    for _ in range(iterations):
-        H, J, _ = h.evaluate(x, t)
-        d, ok = solve_batched(J, -H[..., None])
-        x = np.where(ok[..., None], x + d[..., 0], x)
-        step = np.where(ok, np.linalg.norm(d[..., 0], axis=-1) / (1 + np.linalg.norm(x, axis=-1)), np.inf)
-    # projective quality: unit-norm representative, orthogonal patch rows
-    G = np.abs(h.patches[0]) > 0                       # (groups, n) membership
-    norms = np.sqrt((np.abs(x[..., None, :]) ** 2 * G).sum(axis=-1))   # (..., groups)
-    scale = (G / np.where(norms > 0, norms, 1.0)[..., :, None]).sum(axis=-2)
-    xu = x * scale
-    H, J, _ = h.evaluate(xu, t)
-    m = h.n_equations
-    J[..., m:, :] = np.conj(xu)[..., None, :] * G
-    res = np.abs(H[..., :m]).max(axis=-1)
-    fin = np.isfinite(J).all(axis=(-1, -2))
-    Js = np.where(fin[..., None, None], J, np.eye(J.shape[-1]))
-    s = np.linalg.svd(Js, compute_uv=False)
-    cond = np.where(fin, s[..., 0] / np.maximum(s[..., -1], 1e-300), np.inf)
-    res = np.where(fin, res, np.inf)
-    return x, res, cond, step
+    threads: int = None
 
 
 def _nonsingular(res, cond, step, opts):
@@ -149,111 +133,121 @@ def _nonsingular(res, cond, step, opts):
             & (step <= np.maximum(1e-11, 1e-14 * cond)))
 
 
-def _pipeline(h, X0, active, tracker, endgame, opts, infinity):
+def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None):
     """Track, end and classify; returns a dict of (N, P) arrays."""
     N, P, n = X0.shape
     te = endgame.start_radius
-    s1 = track(h, X0, 1.0, te, tracker, active=active)
-    reached1 = s1.code == TrackCode.REACHED
-    s2 = track(h, s1.x, te, 0.0, tracker, active=reached1)
-    reached = reached1 & (s2.code == TrackCode.REACHED)
-    x, res, cond, stp = refine_at_zero(h, s2.x, opts.refine_iterations)
-    good = reached & _nonsingular(res, cond, stp, opts)
-    status = np.full((N, P), STATUS_CODES[PathStatus.FAILED], dtype=np.int64)
-    status[good] = STATUS_CODES[PathStatus.SUCCESS]
-    winding = np.where(good, 1, 0)
+    th = opts.threads
+    st = track_waypoints(h, X0, [1.0, te, 0.0], tracker, active=active,
+                         refine_iterations=opts.refine_iterations, quality=quality, keep_waypoints=True,
+                         threads=th)
+    reached = st.code == TrackCode.REACHED
+    reached1 = active & (reached | (st.segment >= 1))        # made it to t_e
+    x_te = st.x_waypoints[:, :, 1]
+    x, res, cond = st.x, st.residual, st.condition
+    good = reached & _nonsingular(res, cond, st.newton_step, opts)
+    status = np.full((N, P), _FAILED, dtype=np.int64)
+    status[good] = _SUCCESS
+    winding = good.astype(np.int64)
     # endgame for the rest that made it to t_e
-    eg = reached1 & ~good & active
+    eg = reached1 & ~good
     if eg.any():
-        E = cauchy_endgame(h, s1.x, eg, endgame, tracker)
-        xe, rese, conde, _ = refine_at_zero(h, E.x, 0)
+        E = cauchy_endgame(h, x_te, eg, endgame, tracker, threads=th)
         ok_e = eg & E.converged
+        xe, rese, conde, _ = refine(h, E.x, 0.0, iterations=0, mask=ok_e, quality=quality, threads=th)
         # a winding-1 limit that is non-singular: polish it and call it a success
-        xr, resr, condr, stpr = refine_at_zero(h, E.x, opts.refine_iterations)
+        xr, resr, condr, stpr = refine(h, E.x, 0.0, iterations=opts.refine_iterations, mask=ok_e,
+                                       quality=quality, threads=th)
         nons = ok_e & (E.winding == 1) & _nonsingular(resr, condr, stpr, opts)
         x = np.where(nons[..., None], xr, np.where(ok_e[..., None], xe, x))
         res = np.where(nons, resr, np.where(ok_e, rese, res))
         cond = np.where(nons, condr, np.where(ok_e, conde, cond))
-        status[nons] = STATUS_CODES[PathStatus.SUCCESS]
+        status[nons] = _SUCCESS
         # a converged endgame limit is a singular root only if it solves the system
         sing = ok_e & ~nons & (rese <= opts.singular_residual_tol)
-        status[sing] = STATUS_CODES[PathStatus.SINGULAR]
+        status[sing] = _SINGULAR
         ok_e = nons | sing
         winding = np.where(ok_e, E.winding, winding)
         # endgame did not converge: report the tracking failure
         bad = eg & ~ok_e
-        code = np.where(s2.code == TrackCode.MIN_STEP_SIZE, PathStatus.MIN_STEP_SIZE, PathStatus.FAILED)
-        for c in (PathStatus.MIN_STEP_SIZE, PathStatus.FAILED):
-            status[bad & (code == c)] = STATUS_CODES[c]
-        x = np.where(bad[..., None], np.where(reached[..., None], x, s1.x), x)
-    # first segment failures
+        status[bad & (st.code == TrackCode.MIN_STEP_SIZE)] = _MIN_STEP
+    # failures before t_e
     f1 = active & ~reached1
-    status[f1 & (s1.code == TrackCode.MIN_STEP_SIZE)] = STATUS_CODES[PathStatus.MIN_STEP_SIZE]
-    status[f1 & (s1.code == TrackCode.MAX_STEPS)] = STATUS_CODES[PathStatus.MAX_STEPS]
-    x = np.where(f1[..., None], s1.x, x)
+    status[f1 & (st.code == TrackCode.MIN_STEP_SIZE)] = _MIN_STEP
+    status[f1 & (st.code == TrackCode.MAX_STEPS)] = _MAX_STEPS
     # at infinity (for paths that ended anywhere near t = 0)
     if infinity is not None:
         m = infinity(x)
-        near0 = reached1 & (status != STATUS_CODES[PathStatus.MAX_STEPS])
+        near0 = reached1 & (status != _MAX_STEPS)
         inf = near0 & (m < opts.at_infinity_tol)
         # paths that stalled close to t = 0 with the homogenising coordinate
         # shrinking like a positive power of t (valuation v = dlog m / dlog t)
-        unresolved = reached1 & ~inf & ((status == STATUS_CODES[PathStatus.FAILED])
-                                        | (status == STATUS_CODES[PathStatus.MIN_STEP_SIZE]))
+        unresolved = reached1 & ~inf & ((status == _FAILED) | (status == _MIN_STEP))
         if unresolved.any():
-            m_e = infinity(s1.x)
-            m_f = infinity(s2.x)
-            t_f = te * np.maximum(1.0 - s2.tau, 1e-300)
+            m_e = infinity(x_te)
+            m_f = infinity(st.x)
+            t_f = np.maximum(np.abs(st.t), 1e-300)
             with np.errstate(divide="ignore", invalid="ignore"):
                 v = np.log(m_f / m_e) / np.log(t_f / te)
             diverging = unresolved & (t_f < 1e-4) & (m_f < 1e-3) & (v > opts.infinity_valuation)
             inf |= diverging
-            x = np.where(diverging[..., None], s2.x, x)
-        status[inf] = STATUS_CODES[PathStatus.AT_INFINITY]
+            x = np.where(diverging[..., None], st.x, x)
+        status[inf] = _AT_INFINITY
     return dict(x=x, status=status, residual=res, condition=cond, winding=winding,
-                accepted=s1.accepted + s2.accepted, rejected=s1.rejected + s2.rejected)
+                accepted=st.accepted.astype(np.int64), rejected=st.rejected.astype(np.int64))
 
 
-def _absorb_into_singular(out, tol):
+def _absorb_into_singular(out, groups, tol):
     """A 'non-singular' endpoint that coincides with a singular one belongs to its cycle.
 
     In double precision a path ending at a multiple root can look regular
     (Newton stalls at ~sqrt(eps) with a tiny residual); the endgame of
     another path of the same cycle reveals the winding number.
     """
-    succ = out["status"] == STATUS_CODES[PathStatus.SUCCESS]
-    sing = out["status"] == STATUS_CODES[PathStatus.SINGULAR]
+    succ = out["status"] == _SUCCESS
+    sing = out["status"] == _SINGULAR
     if not (succ.any() and sing.any()):
         return
-    Z = _canonical(out["x"])
     for i in np.nonzero(succ.any(axis=1) & sing.any(axis=1))[0]:
         a, b = np.nonzero(succ[i])[0], np.nonzero(sing[i])[0]
-        D = np.linalg.norm(Z[i][a][:, None, :] - Z[i][b][None, :, :], axis=-1)
+        D = projective_distance(out["x"][i][a][:, None, :], out["x"][i][b][None, :, :], groups)
         hit = D.min(axis=1) < np.sqrt(tol)
         j = b[np.argmin(D, axis=1)]
-        out["status"][i, a[hit]] = STATUS_CODES[PathStatus.SINGULAR]
+        out["status"][i, a[hit]] = _SINGULAR
         out["winding"][i, a[hit]] = out["winding"][i, j[hit]]
 
 
 def _unfinished(status):
     """Paths that ended without a verdict (failed, step size underflow, step budget)."""
-    return ((status == STATUS_CODES[PathStatus.FAILED])
-            | (status == STATUS_CODES[PathStatus.MIN_STEP_SIZE])
-            | (status == STATUS_CODES[PathStatus.MAX_STEPS]))
+    return (status == _FAILED) | (status == _MIN_STEP) | (status == _MAX_STEPS)
 
 
 def _merge(dst, src, mask, inst=None):
     for k, v in src.items():
         if inst is None:
-            d = dst[k]
-            dst[k] = np.where(mask[..., None] if v.ndim == 3 else mask, v, d)
+            dst[k] = np.where(mask[..., None] if v.ndim == 3 else mask, v, dst[k])
         else:
-            d = dst[k][inst]
-            dst[k][inst] = np.where(mask[..., None] if v.ndim == 3 else mask, v, d)
+            dst[k][inst] = np.where(mask[..., None] if v.ndim == 3 else mask, v, dst[k][inst])
+
+
+def _jumps(out, groups, options, symmetry):
+    """Coinciding non-singular endpoints (with their symmetric images): (involved (N, P), n_jumps (N,))."""
+    succ = out["status"] == _SUCCESS
+    X, cond = out["x"], out["condition"]
+    P = X.shape[1]
+    if symmetry is not None:
+        X = np.concatenate([X, symmetry(X)], axis=1)
+        succ = np.concatenate([succ, succ], axis=1)
+        cond = np.concatenate([cond, cond], axis=1)
+    involved, nj = find_jumps(X, succ, groups, duplicate_tolerance(cond, options.duplicate_tol))
+    if symmetry is not None:
+        involved = involved[:, :P] | involved[:, P:]
+        nj = (nj + 1) // 2      # every coincidence is seen twice, once per image
+    return involved, nj
 
 
 def solve_homotopy(h: StraightLineHomotopy, X0, *, options: SolverOptions = SolverOptions(),
-                   rng=None, infinity=None):
+                   rng=None, infinity=None, symmetry=None, quality=None):
     """Run the pipeline on a prepared homotopy over instances x paths.
 
     Parameters
@@ -261,20 +255,30 @@ def solve_homotopy(h: StraightLineHomotopy, X0, *, options: SolverOptions = Solv
     h : StraightLineHomotopy
         ``N`` instances.
     X0 : ndarray (P, n) or (N, P, n)
-        Start roots in working coordinates (patch-normalised).
+        Start roots in working coordinates (any scaling per group).
     options : SolverOptions
     rng : numpy.random.Generator, optional
         For fresh gammas when repairing jumps.
     infinity : callable, optional
         ``infinity(x) -> (N, P)`` measure; endpoints below
         ``options.at_infinity_tol`` are at infinity.
+    symmetry : callable, optional
+        ``symmetry(x) -> x'`` (arrays (N, P, n)), an involution that commutes
+        with the homotopy, when only one path of each symmetric pair is
+        tracked: the images of the endpoints are the other paths' endpoints
+        and take part in the jump test.
+    quality : ndarray (N or 1, T), optional
+        Coefficients (in the homotopy's term order) of the equations on which
+        residuals and condition numbers are reported and judged, when they
+        differ from the target's (the same roots in other equations).
 
     Returns
     -------
-    dict of arrays with leading axes (N, P): x, status, residual, condition,
-    winding, accepted, rejected, retracked, start; and per instance (N,):
-    jumps_detected, jumps_repaired, gamma, first_pass_distinct (distinct
-    non-singular endpoints before any re-tracking).
+    dict of arrays with leading axes (N, P): x (unit norm per group), status,
+    residual, condition, winding, accepted, rejected, retracked, start; and
+    per instance (N,): jumps_detected, jumps_repaired, gamma,
+    first_pass_distinct (distinct non-singular endpoints before any
+    re-tracking).
     """
     rng = as_generator(rng)
     X0 = np.asarray(X0, dtype=np.complex128)
@@ -285,38 +289,39 @@ def solve_homotopy(h: StraightLineHomotopy, X0, *, options: SolverOptions = Solv
         X0 = np.broadcast_to(X0, (N,) + X0.shape[1:])
     X0 = np.ascontiguousarray(X0)
     P = X0.shape[1]
+    groups = h.groups
     active = np.ones((N, P), dtype=bool)
-    out = _pipeline(h, X0, active, options.tracker, options.endgame, options, infinity)
+    Q = None if quality is None else np.atleast_2d(np.asarray(quality, dtype=np.complex128))
+    pick = (lambda inst: Q if Q is None or len(Q) == 1 else Q[inst])
+    out = _pipeline(h, X0, active, options.tracker, options.endgame, options, infinity, Q)
     out["retracked"] = np.zeros((N, P), dtype=bool)
     out["start"] = X0.copy()
     gamma = h.gamma.copy()
-    succ = STATUS_CODES[PathStatus.SUCCESS]
-    _absorb_into_singular(out, options.duplicate_tol)
-    involved, nj = find_jumps(out["x"], out["status"] == succ, options.duplicate_tol)
+    _absorb_into_singular(out, groups, options.duplicate_tol)
+    involved, nj = _jumps(out, groups, options, symmetry)
     detected = nj.copy()
-    out["first_pass_distinct"] = (out["status"] == succ).sum(axis=1) - nj
+    out["first_pass_distinct"] = (out["status"] == _SUCCESS).sum(axis=1) - nj
     # 1. re-track jump clusters and failed paths from their start points, tightly
     redo = involved | _unfinished(out["status"])
     if redo.any():
         inst = np.nonzero(redo.any(axis=1))[0]
         sub = _pipeline(h.select(inst), X0[inst], redo[inst], options.retrack, options.endgame,
-                        options, infinity)
+                        options, infinity, pick(inst))
         _merge(out, sub, redo[inst], inst)
         out["retracked"][inst] |= redo[inst]
-        _absorb_into_singular(out, options.duplicate_tol)
-        involved, nj = find_jumps(out["x"], out["status"] == succ, options.duplicate_tol)
+        _absorb_into_singular(out, groups, options.duplicate_tol)
+        involved, nj = _jumps(out, groups, options, symmetry)
     # 2. instances still inconsistent: every path again with a fresh gamma; keep the better run
     for _ in range(options.max_repair_rounds):
         bad = involved | _unfinished(out["status"])
         if not bad.any():
             break
         inst = np.nonzero(bad.any(axis=1))[0]
-        hs = h.select(inst)
-        hs.gamma = np.array([random_gamma(rng) for _ in inst])
+        hs = h.select(inst).with_gamma(np.array([random_gamma(rng) for _ in inst]))
         allp = np.ones((len(inst), P), dtype=bool)
-        sub = _pipeline(hs, X0[inst], allp, options.retrack, options.endgame, options, infinity)
-        _absorb_into_singular(sub, options.duplicate_tol)
-        _, nj2 = find_jumps(sub["x"], sub["status"] == succ, options.duplicate_tol)
+        sub = _pipeline(hs, X0[inst], allp, options.retrack, options.endgame, options, infinity, pick(inst))
+        _absorb_into_singular(sub, groups, options.duplicate_tol)
+        _, nj2 = _jumps(sub, groups, options, symmetry)
         score_old = nj[inst] + _unfinished(out["status"][inst]).sum(axis=1)
         score_new = nj2 + _unfinished(sub["status"]).sum(axis=1)
         better = score_new < score_old
@@ -326,8 +331,8 @@ def solve_homotopy(h: StraightLineHomotopy, X0, *, options: SolverOptions = Solv
             _merge(out, {k: v[better] for k, v in sub.items()}, m, bi)
             out["retracked"][bi] = True
             gamma[bi] = hs.gamma[better]
-        involved, nj = find_jumps(out["x"], out["status"] == succ, options.duplicate_tol)
-    _absorb_into_singular(out, options.duplicate_tol)
+        involved, nj = _jumps(out, groups, options, symmetry)
+    _absorb_into_singular(out, groups, options.duplicate_tol)
     out["jumps_detected"] = detected
     out["jumps_repaired"] = detected - nj
     out["gamma"] = gamma
@@ -425,7 +430,8 @@ def solve(system, *, start_system: str = "multihomogeneous", seed=None,
         from .certify import certify as _certify
         succ = out["status"][0] == STATUS_CODES[PathStatus.SUCCESS]
         coef = ws.system.coefficients()
-        cert = _certify(ws.system, out["x"][0][succ], coefficients=coef, patches=A)
+        Xc = normalize_to_patches(out["x"][0][succ], ws.groups, A)
+        cert = _certify(ws.system, Xc, coefficients=coef, patches=A)
     timings = {"setup": t_setup - t_start, "track": t_track - t_setup,
                "total": time.perf_counter() - t_start}
     seed_rec = seed if not isinstance(seed, np.random.Generator) else None

@@ -1,402 +1,451 @@
-"""Batched predictor-corrector path tracker (the hot loop).
+"""The path tracker: options, return codes and the door to the compiled core.
 
-Paths are tracked on arrays of shape ``(N, P, n)``: ``N`` instances (each
-with its own homotopy coefficients) times ``P`` paths.  Every path has its
-own position ``tau`` in [0, 1] along a straight segment ``t = t0 + tau (t1 -
-t0)`` in the complex ``t`` plane, its own step size and an active flag.  Each
-iteration advances all active paths by one step with a fixed number of numpy
-calls; finished instances are compacted away.
+Every path's whole life runs in C++ (``homotopy/_core``, built at install
+time): evaluation of ``H``, ``dH/dx`` and ``dH/dt`` over the sparse terms,
+LU with partial pivoting, the predictor, the corrector, step control and the
+final Newton refinement, with the GIL released and paths spread over threads.
+This module converts options, checks shapes and dtypes, and hands over
+contiguous arrays; it is the only module that imports the extension.
 
-Predictor: classical Runge-Kutta of order 4 on the Davidenko equation
-``J dx/dtau = -dH/dtau`` (Rev (82)); the first stage reuses the tangent
-computed in the last corrector iteration of the previous step.
+The algorithm, per step from ``(x, tau)`` (``tau`` in [0, 1] along a straight
+segment ``t = t0 + tau (t1 - t0)``), with the LU of the Jacobian at the
+previous predicted point:
 
-Corrector: Newton's method (Rev (83)) with a contraction test: a step is
-accepted when the Newton corrections satisfy ``|dx_1| <= max_correction``,
-``|dx_{k+1}| <= max_contraction |dx_k|`` and reach ``newton_tol`` within
-``max_newton`` iterations (norms relative to ``1 + |x|``).  Otherwise the step
-is rejected and halved.  The step size follows the predictor error estimate
-``|dx_1| ~ h^5``, aiming at ``target_correction``.
+1. the Taylor coefficients ``x_1, x_2, x_3`` of the path at ``x``: the
+   coefficients of ``H`` are affine in ``t``, so the order-``k`` coefficient
+   solves ``J x_k = -[h^k] H(x_0 + ... + x_{k-1} h^{k-1}, t + h)``, whose
+   right-hand side is computed by Taylor arithmetic over the monomials of the
+   sparse terms (Taylor-mode differentiation), one pair of triangular solves
+   each;
+2. a Padé (2, 1) prediction ``x + x_1 h + x_2 h^2 / (1 - (x_3 / x_2) h)`` per
+   coordinate (Taylor 3 where ``x_2 ~ 0`` or the pole is nearer than ``2h``);
+3. *moving orthogonal patches*: the prediction is scaled to unit norm per
+   variable group, and the patch row of each group is its conjugate, so no
+   fixed affine chart sends a path through huge coordinates;
+4. one LU at the prediction, reused for the Newton correction ``d1``, for a
+   chord correction ``d2 = -J^-1 H(x + d1)`` (the contraction test
+   ``|d2| <= max_contraction |d1|``) and for the next step's Taylor
+   coefficients;
+5. step control on the predictor error ``|d1| ~ h^4``:
+   ``h <- h clip(safety (target_correction / |d1|)^(1/4), min_shrink, growth)``.
+
+Norms are the largest 2-norm over the groups of a unit-norm point (a
+projective measure).  At the end of a path, optional Newton iterations with a
+fresh Jacobian each and a quality report: the residual (largest ``|H_k|`` of
+the polynomial rows at the unit-norm representative) and the Frobenius
+condition number ``||J||_F ||J^-1||_F`` with the orthogonal patch rows (an
+upper bound on the 2-norm condition number, at most ``n`` times it).
 
 References
 ----------
-B.K.P. Horn, "Relative Orientation Revisited", 1990, App. C, eqs. (82)-(83).
+B.K.P. Horn, "Relative Orientation Revisited", 1990, App. C, eqs. (82)-(83)
+(the Davidenko equation and Newton's method).
+P. Breiding, S. Timme, "HomotopyContinuation.jl", ICMS 2018 (moving
+orthogonal patches, Padé predictors); T. Timme, "Mixed precision path
+tracking for polynomial homotopy continuation", Adv. Comput. Math. 47 (2021).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+import os
+from dataclasses import dataclass, fields
 from enum import IntEnum
 
 import numpy as np
 
-__all__ = ["TrackerOptions", "TrackCode", "TrackState", "track", "DEFAULT", "CONSERVATIVE", "FAST"]
+from . import _core_ext
+
+__all__ = ["TrackerOptions", "TrackCode", "TrackState", "track", "track_waypoints", "refine",
+           "DEFAULT", "CONSERVATIVE", "FAST", "PREDICTORS", "default_threads"]
+
+PREDICTORS = {"pade": 0, "taylor3": 1, "taylor2": 2, "euler": 3}
 
 
 @dataclass(frozen=True)
 class TrackerOptions:
     """Settings of the path tracker.
 
+    Step sizes are fractions of a segment (``tau`` in [0, 1]).  The defaults
+    come from ``studies/tracker_tuning.py`` (steps per path and reliability
+    over random five-point instances, scenes and random bilinear systems).
+
     Parameters
     ----------
     initial_step : float
-        First step in ``tau`` (the segment parameter in [0, 1]). Default 0.05.
+        First step. Default 0.1.
     max_step : float
-        Largest step in ``tau``. Default 1.
+        Largest step. Default 1.
     min_step : float
         A path whose step falls below this ends with ``MIN_STEP_SIZE``.
-        Default 1e-13.
+        Default 1e-12.
     max_steps : int
-        Accepted plus rejected steps per path before ``MAX_STEPS``. Default 500.
-    max_newton : int
-        Newton iterations per corrector. Default 3.  With 1, the single
-        correction is accepted when it is below ``max_correction`` (no
-        contraction test).
-    newton_tol : float
-        Relative size of the last Newton correction (or of the next one,
-        predicted from the contraction rate) that counts as converged.
-        Default 1e-8.
-    max_contraction : float
-        Largest allowed ratio of successive Newton corrections. Default 0.25.
+        Accepted plus rejected steps per path and call before ``MAX_STEPS``.
+        Default 2000.
     target_correction : float
-        The step controller aims at a first Newton correction of this
-        relative size. Default 1e-3.
+        The step controller aims at a first Newton correction ``|d1|`` of this
+        size. Default 3e-3.
     max_correction : float
-        A first correction larger than this rejects the step (the prediction
-        left the path's basin). Default 3e-2.
-    growth, shrink : float
-        Largest factor by which a step grows after acceptance (default 2.5)
-        and the factor applied after a rejection (default 0.5).
+        A larger first correction rejects the step (the prediction left the
+        path's basin). Default 5e-2.
+    max_contraction : float
+        Largest ratio ``|d2| / |d1|`` of the chord correction to the Newton
+        correction (a Newton contraction test). Default 0.1.
+    newton_tol : float
+        A chord correction below this passes the contraction test whatever
+        ``|d1|`` (both are then at rounding level). Default 1e-11.
+    growth : float
+        Largest factor by which a step grows. Default 3.
+    shrink : float
+        Largest factor applied after a rejection. Default 0.5.
+    min_shrink : float
+        Smallest factor applied after any step. Default 0.3.
+    safety : float
+        Safety factor of the step-size formula. Default 0.9.
+    predictor : {"pade", "taylor3", "taylor2", "euler"}
+        Default ``"pade"``.
     """
 
-    initial_step: float = 0.05
+    initial_step: float = 0.1
     max_step: float = 1.0
-    min_step: float = 1e-13
-    max_steps: int = 500
-    max_newton: int = 3
-    newton_tol: float = 1e-8
-    max_contraction: float = 0.25
-    target_correction: float = 1e-3
-    max_correction: float = 3e-2
-    growth: float = 2.5
+    min_step: float = 1e-12
+    max_steps: int = 2000
+    target_correction: float = 3e-3
+    max_correction: float = 5e-2
+    max_contraction: float = 0.1
+    newton_tol: float = 1e-11
+    growth: float = 3.0
     shrink: float = 0.5
+    min_shrink: float = 0.3
+    safety: float = 0.9
+    predictor: str = "pade"
 
     def __post_init__(self):
-        for name in ("initial_step", "max_step", "min_step", "newton_tol", "max_contraction",
-                     "target_correction", "max_correction", "shrink"):
+        for name in ("initial_step", "max_step", "min_step", "target_correction", "max_correction",
+                     "max_contraction", "newton_tol", "shrink", "min_shrink", "safety"):
             v = getattr(self, name)
-            if not (np.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be a positive number, got {v}")
-        if self.max_steps < 1 or self.max_newton < 1:
-            raise ValueError("max_steps and max_newton must be at least 1")
+            if not (isinstance(v, (int, float, np.floating)) and np.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a positive number, got {v!r}")
+        if not (isinstance(self.max_steps, (int, np.integer)) and self.max_steps >= 1):
+            raise ValueError(f"max_steps must be a positive integer, got {self.max_steps!r}")
         if not self.growth >= 1:
             raise ValueError(f"growth must be >= 1, got {self.growth}")
-        if not self.shrink < 1:
-            raise ValueError(f"shrink must be < 1, got {self.shrink}")
+        if not (self.min_shrink <= self.shrink < 1):
+            raise ValueError(f"need min_shrink <= shrink < 1, got {self.min_shrink} and {self.shrink}")
+        if self.predictor not in PREDICTORS:
+            raise ValueError(f"predictor must be one of {sorted(PREDICTORS)}, got {self.predictor!r}")
+
+    def _settings(self) -> "_core_ext.Settings":
+        s = _core_ext.Settings()
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if f.name == "predictor":
+                s.predictor = PREDICTORS[v]
+            elif f.name == "max_contraction":
+                s.contraction = float(v)
+            elif f.name == "max_steps":
+                s.max_steps = int(v)
+            else:
+                setattr(s, f.name, float(v))
+        return s
 
 
-#: Balanced defaults.
+#: Tuned defaults (see ``studies/tracker_tuning.py``).
 DEFAULT = TrackerOptions()
-#: Small steps and a strict corrector: slower, for re-tracking suspected jumps.
-CONSERVATIVE = TrackerOptions(initial_step=0.01, max_step=0.05, max_steps=5000,
-                              target_correction=1e-6, max_correction=1e-3,
-                              max_contraction=0.1, growth=1.5, newton_tol=1e-11)
-#: One Newton correction per step (accepted when small): about a third fewer
-#: evaluations than DEFAULT, with no contraction test, so more jump-prone.
-FAST = TrackerOptions(max_newton=1, target_correction=3e-4, max_correction=3e-3)
+#: Small steps and a strict corrector, for re-tracking suspected jumps.
+CONSERVATIVE = TrackerOptions(initial_step=0.01, max_step=0.05, max_steps=20000,
+                              target_correction=1e-5, max_correction=1e-3, max_contraction=0.01,
+                              growth=1.5)
+#: Larger steps, for well-behaved families where repair is cheap.
+FAST = TrackerOptions(target_correction=1e-2, max_correction=1e-1, max_contraction=0.25)
 
 
 class TrackCode(IntEnum):
     """Return codes of :func:`track` (per path)."""
 
-    TRACKING = 0
-    REACHED = 1
-    MIN_STEP_SIZE = 2
-    MAX_STEPS = 3
+    TRACKING = _core_ext.TRACKING        #: not tracked (inactive)
+    REACHED = _core_ext.REACHED          #: reached the end of the last segment
+    MIN_STEP_SIZE = _core_ext.MIN_STEP_SIZE
+    MAX_STEPS = _core_ext.MAX_STEPS
+    FAILED = _core_ext.FAILED            #: non-finite values or a singular start Jacobian
 
 
 @dataclass
 class TrackState:
-    """The outcome of :func:`track` for every path.
+    """The outcome of a tracking call for every path (arrays of shape (N, P) unless noted).
 
     Attributes
     ----------
-    x : ndarray (N, P, n)  last accepted point
-    tau : ndarray (N, P)   segment position reached (1 at the end)
-    code : ndarray of int (N, P)  a :class:`TrackCode`
-    accepted, rejected : ndarray of int (N, P)
-    step : ndarray (N, P)  last step size
+    x : ndarray (N, P, n)
+        Last accepted point, every group scaled to unit norm (after the
+        refinement, when asked for).
+    code : ndarray of int
+        A :class:`TrackCode`.
+    segment : ndarray of int
+        Index of the segment where the path stopped (the last one if it
+        reached the end).
+    tau : ndarray
+        Position reached in that segment (1 at its end).
+    t : ndarray of complex
+        The value of ``t`` reached.
+    accepted, rejected : ndarray of int
+    step : ndarray
+        Last step size.
+    x_waypoints : ndarray (N, P, K + 1, n) or None
+        The point at every waypoint reached (when kept).
+    residual, condition, newton_step : ndarray or None
+        Quality at the end of paths that reached it (when refined): largest
+        ``|H_k|`` at the unit-norm representative, the Frobenius condition
+        number of the Jacobian, the size of the last Newton correction; inf
+        for the other paths.
     """
 
     x: np.ndarray
-    tau: np.ndarray
     code: np.ndarray
+    segment: np.ndarray
+    tau: np.ndarray
+    t: np.ndarray
     accepted: np.ndarray
     rejected: np.ndarray
     step: np.ndarray
+    x_waypoints: np.ndarray = None
+    residual: np.ndarray = None
+    condition: np.ndarray = None
+    newton_step: np.ndarray = None
 
 
-def solve_batched(J, rhs):
-    """Solve ``J X = rhs`` for stacks of matrices, flagging singular ones.
+def default_threads() -> int:
+    """The number of cores this process may run on."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def _threads(threads) -> int:
+    if threads is None:
+        return default_threads()
+    if not (isinstance(threads, (int, np.integer)) and threads >= 1):
+        raise ValueError(f"threads must be a positive integer or None, got {threads!r}")
+    return int(threads)
+
+
+def compile_program(exponents, term_equation, n_equations, group_of):
+    """The compiled structure (monomial tree, terms, Jacobian entries) of a homotopy.
 
     Parameters
     ----------
-    J : ndarray (..., n, n)
-    rhs : ndarray (..., n, k)
-
-    Returns
-    -------
-    X : ndarray (..., n, k)   (zeros where J is singular or not finite)
-    ok : ndarray of bool (...)
-
-    Notes
-    -----
-    Calls LAPACK's batched ``gesv`` gufunc directly: a singular or non-finite
-    matrix yields NaN in its own solution instead of an exception for the
-    whole batch, which is then flagged and zeroed.
+    exponents : ndarray of int (T, n)
+    term_equation : ndarray of int (T,)
+    n_equations : int
+        Polynomial equations; the other ``n - n_equations`` rows are patches,
+        one per group.
+    group_of : ndarray of int (n,)
+        Group of each working variable (all groups projective).
     """
-    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        X = _gesv(J, rhs, signature="DD->D")
-    ok = np.isfinite(X).all(axis=(-1, -2))
-    if not ok.all():
-        X = np.where(ok[..., None, None], X, 0)
-    return X, ok
+    return _core_ext.Program(np.ascontiguousarray(exponents, dtype=np.int64),
+                             np.ascontiguousarray(term_equation, dtype=np.int64), int(n_equations),
+                             np.ascontiguousarray(group_of, dtype=np.int64))
 
 
-try:  # the gufunc behind numpy.linalg.solve, without its Python-level checks
-    from numpy.linalg import _umath_linalg as _ul
-    _gesv = _ul.solve
-except (ImportError, AttributeError):  # pragma: no cover - other numpy layouts
-    def _gesv(J, rhs, signature=None):
-        try:
-            return np.linalg.solve(J, rhs)
-        except np.linalg.LinAlgError:
-            out = np.full(np.broadcast_shapes(J.shape[:-2], rhs.shape[:-2]) + rhs.shape[-2:], np.nan + 0j)
-            det = np.linalg.det(J)
-            good = np.abs(det) > 0
-            out[good] = np.linalg.solve(J[good], rhs[good])
-            return out
+def _c(a):
+    return np.ascontiguousarray(a, dtype=np.complex128)
 
 
-class _SingleThreadedBLAS:
-    """Limit OpenBLAS to one thread while paths are tracked (restored afterwards).
-
-    The tracker multiplies many tiny matrices; with several BLAS threads, and
-    especially on a loaded machine, thread hand-offs can cost more than the
-    arithmetic.  Calls the ``openblas_set_num_threads`` entry point of the
-    OpenBLAS that numpy loaded (as threadpoolctl does); does nothing when it
-    is not found (other BLAS builds).
-    """
-
-    _setter = _getter = None
-    _searched = False
-
-    @classmethod
-    def _find(cls):
-        cls._searched = True
-        try:
-            import ctypes
-            import glob
-            import os
-            root = os.path.dirname(os.path.dirname(np.__file__))
-            libs = glob.glob(os.path.join(root, "numpy.libs", "*openblas*"))
-            libs += glob.glob(os.path.join(os.path.dirname(np.__file__), ".dylibs", "*openblas*"))
-            for path in libs:
-                lib = ctypes.CDLL(path)
-                for prefix in ("scipy_openblas_", "openblas_"):
-                    for suffix in ("64_", ""):
-                        s = getattr(lib, f"{prefix}set_num_threads{suffix}", None)
-                        g = getattr(lib, f"{prefix}get_num_threads{suffix}", None)
-                        if s is not None and g is not None:
-                            g.restype = ctypes.c_int
-                            cls._setter, cls._getter = s, g
-                            return
-        except Exception:  # pragma: no cover - unusual numpy builds
-            cls._setter = cls._getter = None
-
-    def __enter__(self):
-        if not self._searched:
-            self._find()
-        self._old = None
-        if self._getter is not None:
-            try:
-                self._old = int(self._getter())
-                if self._old != 1:
-                    self._setter(1)
-            except Exception:  # pragma: no cover
-                self._old = None
-        return self
-
-    def __exit__(self, *exc):
-        if self._old not in (None, 1):
-            self._setter(self._old)
-        return False
+def _mask(active, shape):
+    if active is None:
+        return np.ones(shape, dtype=np.uint8)
+    a = np.asarray(active, dtype=bool)
+    if a.shape != shape:
+        raise ValueError(f"active must have shape {shape}, got {a.shape}")
+    return np.ascontiguousarray(a, dtype=np.uint8)
 
 
-def _rel(d, x):
-    return np.linalg.norm(d, axis=-1) / (1.0 + np.linalg.norm(x, axis=-1))
+def _points(x0, n):
+    x0 = _c(x0)
+    if x0.ndim != 3 or x0.shape[-1] != n:
+        raise ValueError(f"x0 must have shape (N, P, {n}), got {x0.shape}")
+    return x0
 
 
-def track(homotopy, x0, t0, t1, options: TrackerOptions = DEFAULT, *, active=None) -> TrackState:
-    """Track paths of ``H(x, t) = 0`` along straight segments from ``t0`` to ``t1``.
+def track_waypoints(homotopy, x0, waypoints, options: TrackerOptions = DEFAULT, *, active=None,
+                    refine_iterations: int = None, quality=None, keep_waypoints: bool = False,
+                    threads=None) -> TrackState:
+    """Track paths along the straight segments between waypoints of ``t``.
 
     Parameters
     ----------
     homotopy : StraightLineHomotopy
-        Provides ``evaluate(x, t) -> (H, J, Ht)`` and ``select(instances)``.
+        Provides ``program``, ``a`` and ``delta`` (coefficients
+        ``c(t) = a + t delta`` per instance).
     x0 : ndarray of complex, shape (N, P, n)
-        Points on the paths at ``t0``.
-    t0, t1 : complex or ndarray of shape (N, P)
-        Segment ends per path.
+        Points on the paths at ``waypoints[..., 0]`` (any scaling).
+    waypoints : array_like of complex, shape (K + 1,) or (N, P, K + 1)
+        ``t`` at the ends of the K segments.
     options : TrackerOptions
-    active : ndarray of bool, shape (N, P), optional
-        Paths to track; the others are returned unchanged with code REACHED
-        if ``t0 == t1`` there, else TRACKING.
+    active : ndarray of bool (N, P), optional
+        Paths to track; the others keep ``x0`` and code ``TRACKING``.
+    refine_iterations : int, optional
+        Newton iterations at the last waypoint for paths that reach it,
+        followed by the quality report (residual, condition, last Newton
+        step); ``0`` gives the quality alone, ``None`` neither.
+    quality : ndarray (N or 1, T), optional
+        Coefficients at which the quality is measured instead of ``c(t_K)``
+        (the same roots written in other equations, e.g. the user's own).
+    keep_waypoints : bool
+        Return the point at every waypoint.
+    threads : int, optional
+        Worker threads (default: every core of this process).
 
     Returns
     -------
     TrackState
     """
-    x0 = np.asarray(x0, dtype=np.complex128)
-    N, P, n = x0.shape
-    t0 = np.broadcast_to(np.asarray(t0, dtype=np.complex128), (N, P)).copy()
-    t1 = np.broadcast_to(np.asarray(t1, dtype=np.complex128), (N, P)).copy()
-    o = options
-    X = x0.copy()
-    tau = np.zeros((N, P))
-    code = np.zeros((N, P), dtype=np.int64)
-    acc = np.zeros((N, P), dtype=np.int64)
-    rej = np.zeros((N, P), dtype=np.int64)
-    step = np.full((N, P), o.initial_step)
-    tangent = np.zeros_like(X)
-    has_tangent = np.zeros((N, P), dtype=bool)
-    if active is None:
-        active = np.ones((N, P), dtype=bool)
-    code[~active] = TrackCode.TRACKING
-    running = active.copy()
-    # same start and end: nothing to do
-    same = running & (t0 == t1)
-    code[same] = TrackCode.REACHED
-    tau[same] = 1.0
-    running &= ~same
-
-    with _SingleThreadedBLAS():
-        while running.any():
-            inst, slots, valid = _slots(running)
-            sub = homotopy.select(inst)
-            _track_subset(sub, inst, slots, valid, X, tau, code, acc, rej, step, t0, t1, running,
-                          tangent, has_tangent, o)
-    return TrackState(x=X, tau=tau, code=code, accepted=acc, rejected=rej, step=step)
+    h = homotopy
+    x0 = _points(x0, h.n)
+    N, P, _ = x0.shape
+    if h.n_instances not in (1, N):
+        raise ValueError(f"x0: the homotopy has {h.n_instances} instances, x0 has {N}")
+    w = _c(waypoints)
+    if w.ndim != 1 and w.shape[:2] != (N, P):
+        w = _c(np.broadcast_to(w, (N, P) + w.shape[-1:]))
+    q = None if quality is None else _c(quality)
+    it = -1 if refine_iterations is None else int(refine_iterations)
+    r = _core_ext.track(h.program, h.a, h.delta, x0, w, _mask(active, (N, P)), options._settings(), it,
+                        q, bool(keep_waypoints), _threads(threads))
+    refined = refine_iterations is not None
+    return TrackState(x=r["x"], code=r["code"], segment=r["segment"], tau=r["tau"], t=r["t"],
+                      accepted=r["accepted"], rejected=r["rejected"], step=r["step"],
+                      x_waypoints=r["x_waypoints"] if keep_waypoints else None,
+                      residual=r["residual"] if refined else None,
+                      condition=r["condition"] if refined else None,
+                      newton_step=r["newton_step"] if refined else None)
 
 
-def _slots(running):
-    """Pack the running paths: instances with any, and per instance its running paths.
+def track(homotopy, x0, t0, t1, options: TrackerOptions = DEFAULT, *, active=None,
+          threads=None) -> TrackState:
+    """Track paths of ``H(x, t) = 0`` along straight segments from ``t0`` to ``t1``.
 
-    Returns ``inst`` (I,), ``slots`` (I, S) path indices and ``valid`` (I, S);
-    rows with fewer running paths are padded with a copy of their first one
-    (marked invalid, tracked but never written back).
+    Parameters
+    ----------
+    homotopy : StraightLineHomotopy
+    x0 : ndarray of complex, shape (N, P, n)
+    t0, t1 : complex or ndarray of shape (N, P)
+        Segment ends, per path.
+    options : TrackerOptions
+    active : ndarray of bool (N, P), optional
+    threads : int, optional
+
+    Returns
+    -------
+    TrackState
+
+    Examples
+    --------
+    Follow the root of ``x^2 - (1 + 3t)`` (homogenised, one projective group)
+    from ``t = 1`` (``x = 2``) to ``t = 0`` (``x = 1``):
+
+    >>> import numpy as np
+    >>> from homotopy import PolynomialSystem, VariableGroup, StraightLineHomotopy, track
+    >>> F = PolynomialSystem([[[2, 0], [0, 2]]], [[1.0, -1.0]], groups=[VariableGroup((0, 1), True)])
+    >>> G = PolynomialSystem([[[2, 0], [0, 2]]], [[1.0, -4.0]], groups=[VariableGroup((0, 1), True)])
+    >>> h = StraightLineHomotopy(F, G, F.coefficients(), G.coefficients(), gamma=1.0)
+    >>> st = track(h, np.array([[[2.0, 1.0]]]), 1.0, 0.0)
+    >>> TrackCode(int(st.code[0, 0])).name, round(complex(st.x[0, 0, 0] / st.x[0, 0, 1]).real, 8)
+    ('REACHED', 1.0)
     """
-    inst = np.nonzero(running.any(axis=1))[0]
-    r = running[inst]
-    S = int(r.sum(axis=1).max())
-    order = np.argsort(~r, axis=1, kind="stable")[:, :S]
-    valid = np.take_along_axis(r, order, axis=1)
-    slots = np.where(valid, order, order[:, :1])
-    return inst, slots, valid
+    x0 = _points(x0, homotopy.n)
+    N, P, _ = x0.shape
+    t0 = np.broadcast_to(np.asarray(t0, dtype=np.complex128), (N, P))
+    t1 = np.broadcast_to(np.asarray(t1, dtype=np.complex128), (N, P))
+    return track_waypoints(homotopy, x0, np.stack([t0, t1], axis=-1), options, active=active,
+                           threads=threads)
 
 
-def _track_subset(H, inst, slots, valid, X, TAU, CODE, ACC, REJ, STEP, T0, T1, RUN, TAN, HAS, o):
-    """Advance the packed paths until fewer than half of the slots still run."""
-    ix = (inst[:, None], slots)
-    x = X[ix]
-    tau = TAU[ix]
-    code = CODE[ix]
-    acc = ACC[ix]
-    rej = REJ[ix]
-    h = STEP[ix]
-    t0 = T0[ix]
-    dt = T1[ix] - t0
-    run = RUN[ix] & valid
-    n_start = run.sum()
-    k1 = TAN[ix] if HAS[ix][run].all() else None
-    dtc = dt[..., None]
-    while run.any():
-        if run.sum() < 0.6 * n_start and n_start > 1:
-            break
-        hh = np.minimum(h, 1.0 - tau)
-        t_now = t0 + tau * dt
-        if k1 is None:
-            _, J, Ht = H.evaluate(x, t_now)
-            k1 = solve_batched(J, -(Ht * dtc)[..., None])[0][..., 0]
-        hc = hh[..., None]
-        t_new = t_now + hh * dt
-        # RK4 predictor
-        _, J, Ht = H.evaluate(x + 0.5 * hc * k1, t_now + 0.5 * hh * dt)
-        k2 = solve_batched(J, -(Ht * dtc)[..., None])[0][..., 0]
-        _, J, Ht = H.evaluate(x + 0.5 * hc * k2, t_now + 0.5 * hh * dt)
-        k3 = solve_batched(J, -(Ht * dtc)[..., None])[0][..., 0]
-        _, J, Ht = H.evaluate(x + hc * k3, t_new)
-        k4 = solve_batched(J, -(Ht * dtc)[..., None])[0][..., 0]
-        xp = x + (hc / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        # Newton corrector with contraction test; the last iteration also gives the tangent
-        ok = np.isfinite(xp).all(axis=-1)
-        conv = np.zeros(run.shape, dtype=bool)
-        d_first = np.zeros(run.shape)
-        d_prev = np.full(run.shape, np.inf)
-        tangent = k1
-        xc = xp
-        for it in range(o.max_newton):
-            Hv, J, Ht = H.evaluate(xc, t_new)
-            rhs = np.stack([-Hv, -(Ht * dtc)], axis=-1)
-            sol, good = solve_batched(J, rhs)
-            d = sol[..., 0]
-            upd = ~conv
-            tangent = np.where(upd[..., None], sol[..., 1], tangent)
-            nd = _rel(d, xc)
-            ok &= good | conv
-            if it == 0:
-                d_first = nd
-                ok &= nd <= o.max_correction
-            else:
-                ok &= conv | (nd <= o.max_contraction * d_prev)
-            xc = np.where(upd[..., None], xc + d, xc)
-            # converged when the correction, or the next one predicted from the
-            # contraction rate (quadratic convergence: |d_k+1| ~ |d_k|^2 / |d_k-1|), is below tol
-            est = nd * np.minimum(nd / np.where(d_prev > 0, d_prev, 1.0), 1.0) if it else nd
-            newly = upd & ((nd <= o.newton_tol) | (est <= o.newton_tol))
-            if o.max_newton == 1:  # a single correction: accept it if the step passed the tests
-                newly = upd & ok
-            conv |= newly
-            d_prev = np.where(upd, nd, d_prev)
-            if (conv | ~ok | ~run).all():
-                break
-        accept = run & ok & conv & np.isfinite(xc).all(axis=-1)
-        reject = run & ~accept
-        # accept
-        x = np.where(accept[..., None], xc, x)
-        tau = np.where(accept, np.where(hh >= 1.0 - tau, 1.0, tau + hh), tau)
-        k1 = np.where(accept[..., None], tangent, k1)
-        acc += accept
-        rej += reject
-        err = np.maximum(d_first, 1e-300)
-        fac = np.clip(0.8 * (o.target_correction / err) ** 0.2, o.shrink, o.growth)
-        h = np.where(accept, np.minimum(hh * fac, o.max_step), h)
-        h = np.where(reject, hh * np.minimum(o.shrink, np.where(np.isfinite(fac), fac, o.shrink)), h)
-        done = accept & (tau >= 1.0)
-        code = np.where(done, TrackCode.REACHED, code)
-        small = reject & (h < o.min_step)
-        code = np.where(small, TrackCode.MIN_STEP_SIZE, code)
-        many = run & ~done & ~small & (acc + rej >= o.max_steps)
-        code = np.where(many, TrackCode.MAX_STEPS, code)
-        run = run & ~done & ~small & ~many
-    wi, wj = inst[:, None].repeat(slots.shape[1], 1)[valid], slots[valid]
-    X[wi, wj] = x[valid]
-    TAU[wi, wj] = tau[valid]
-    CODE[wi, wj] = code[valid]
-    ACC[wi, wj] = acc[valid]
-    REJ[wi, wj] = rej[valid]
-    STEP[wi, wj] = h[valid]
-    RUN[wi, wj] = run[valid]
-    if k1 is not None:
-        TAN[wi, wj] = k1[valid]
-        HAS[wi, wj] = True
+def refine(homotopy, x, t=0.0, *, iterations: int = 3, mask=None, quality=None, threads=None,
+           tol: float = 1e-13):
+    """Newton's method at fixed ``t`` and the quality of the result.
+
+    Parameters
+    ----------
+    homotopy : StraightLineHomotopy
+    x : ndarray (N, P, n)
+    t : complex
+    iterations : int
+        Newton iterations (a fresh Jacobian each; stops early when a
+        correction is below ``tol``); 0 for the quality alone.
+    mask : ndarray of bool (N, P), optional
+    quality : ndarray (N or 1, T), optional
+        Coefficients for the quality report instead of ``c(t)``.
+    threads : int, optional
+
+    Returns
+    -------
+    x, residual, condition, newton_step : ndarrays
+        Refined points (unit norm per group); residual, Frobenius condition
+        number and last Newton correction per path (inf where masked out or
+        not finite).
+    """
+    h = homotopy
+    x = _points(x, h.n)
+    N, P, _ = x.shape
+    c = _c(h.a + complex(t) * h.delta)
+    q = None if quality is None else _c(quality)
+    r = _core_ext.refine(h.program, c, x, _mask(mask, (N, P)), int(iterations), q, float(tol),
+                         _threads(threads))
+    return r["x"], r["residual"], r["condition"], r["newton_step"]
+
+
+def evaluate(homotopy, x, t):
+    """``H``, ``dH/dx`` and ``dH/dt`` with the homotopy's fixed patches (see StraightLineHomotopy)."""
+    h = homotopy
+    x = _points(x, h.n)
+    t = _c(np.broadcast_to(np.asarray(t, dtype=np.complex128), x.shape[:2]))
+    return _core_ext.evaluate(h.program, h.a, h.delta, x, t, _c(h.patch_vector))
+
+
+_GROUP_PROGRAMS: dict = {}
+
+
+def _group_program(group_of):
+    """A program without terms: just the variable groups (for projective distances)."""
+    g = np.asarray(group_of, dtype=np.int64)
+    key = g.tobytes()
+    p = _GROUP_PROGRAMS.get(key)
+    if p is None:
+        n = len(g)
+        G = int(g.max()) + 1
+        p = compile_program(np.zeros((0, n), dtype=np.int64), np.zeros(0, dtype=np.int64), n - G, g)
+        if len(_GROUP_PROGRAMS) < 256:
+            _GROUP_PROGRAMS[key] = p
+    return p
+
+
+def coincidences(points, group_of, mask, tol):
+    """Clusters of coinciding points of a product of projective spaces.
+
+    The distance of two points is the largest over the groups of
+    ``min_phi |y_g / |y_g| - e^{i phi} x_g / |x_g||``, computed without the
+    cancellation of ``sqrt(1 - |<x, y>|^2)`` (which cannot resolve distances
+    below about 1e-8).
+
+    Parameters
+    ----------
+    points : ndarray (N, P, n)
+    group_of : ndarray of int (n,)
+    mask : ndarray of bool (N, P)
+        Points that take part.
+    tol : float or ndarray (N, P)
+        Two points coincide when their distance is below the larger of their tolerances.
+
+    Returns
+    -------
+    labels : ndarray of int (N, P)
+        -1 for points that coincide with no other, else the smallest index
+        of a point they coincide with (or their own).
+    nearest : ndarray (N, P)
+        Distance to the nearest other point taking part.
+    """
+    X = _c(points)
+    N, P, _ = X.shape
+    tol = np.ascontiguousarray(np.broadcast_to(np.asarray(tol, dtype=np.float64), (N, P)))
+    return _core_ext.coincidences(_group_program(group_of), X, _mask(mask, (N, P)), tol)

@@ -25,6 +25,8 @@ import sys
 
 import numpy as np
 
+from .fivepoint import MODES
+
 __all__ = ["main", "load_ray_pairs"]
 
 
@@ -185,7 +187,7 @@ def _parser():
 
     d = sub.add_parser("demo", help="solve a random synthetic five-point scene and show the truth")
     d.add_argument("--seed", type=int, default=0)
-    d.add_argument("--mode", default="default", choices=["default", "symmetric", "parameter"])
+    d.add_argument("--mode", default="parameter", choices=list(MODES))
     d.add_argument("--certify", action="store_true", help="prove the solutions (alpha test)")
     d.add_argument("--json", action="store_true")
     d.set_defaults(func=_cmd_demo)
@@ -197,7 +199,7 @@ def _parser():
     g.add_argument("--scene", action="store_true", help="with --random: a synthetic scene (default)")
     g.add_argument("--rays", action="store_true", help="with --random: totally random ray directions")
     f.add_argument("--seed", type=int, default=0)
-    f.add_argument("--mode", default="default", choices=["default", "symmetric", "parameter"])
+    f.add_argument("--mode", default="parameter", choices=list(MODES))
     f.add_argument("--certify", action="store_true", help="prove the solutions (alpha test)")
     f.add_argument("--digits", type=int, default=None, help="polish to this many digits (mpmath)")
     f.add_argument("--K", help="intrinsics fx,fy,cx,cy for CSV pixel input")

@@ -817,7 +817,7 @@ def _robust(rays, prob, S, opts, ro: RobustOptions, gen, mode, weights, sigma, s
         subs = _draw_subsets(gen, rays, k, ro.min_separation)
         if "seed" in params:
             kwargs["seed"] = int(gen.integers(2**31))
-        if "mode" in params:
+        if "mode" in params and mode is not None:
             kwargs["mode"] = mode
         t = time.perf_counter()
         results = solve_five_point_batch(rays.left[subs], rays.right[subs], **kwargs)
@@ -854,7 +854,8 @@ def _robust(rays, prob, S, opts, ro: RobustOptions, gen, mode, weights, sigma, s
             hypothesis_cost=float(best[0]) if best else float("nan"),
             hypothesis_inliers=None if best is None else best[4],
             hypothesis_subset=-1 if best is None else best[6], subsets=subsets,
-            reestimations=reest, converged=converged, five_point_mode=str(mode), options=ro)
+            reestimations=reest, converged=converged,
+            five_point_mode=str(mode if mode is not None else "parameter"), options=ro)
 
     t1 = time.perf_counter()
     if best is None:
@@ -943,9 +944,7 @@ def relative_orientation(left, right=None, *, seeds: str = "five_point", seed=No
         are not abandoned (there are few starts, and each is an exact solution
         of a subset, so none is expendable).
     five_point_mode : str, optional
-        ``mode`` passed to the five-point solver (its default if None; in
-        robust mode ``"symmetric"``, which tracks 10 paths instead of 20 for
-        the same solution set).
+        ``mode`` passed to the five-point solver (its default, the fastest, if None).
     robust : bool, default False
         Robust estimation for data with gross errors (see the module
         docstring): random five-pair subsets drawn from ``seed`` and solved
@@ -1126,7 +1125,7 @@ def _relative_orientation_robust(t0, rays, *, seeds, seed, scheme, weights, sigm
     opts = prob.opts
     if options is None:
         opts = dataclasses.replace(opts, abandon_slow=False)  # one start: not expendable
-    mode = "symmetric" if five_point_mode is None else five_point_mode
+    mode = five_point_mode
     seed_rec = int(seed) if isinstance(seed, numbers.Integral) and not isinstance(seed, bool) else None
     gen = quat.as_generator(seed)
 

@@ -7,27 +7,36 @@ equations are six bilinear forms (Rev (8), (33), (16)):
 ``q^T M_i d = 0`` for i = 1..5  and  ``q^T d = 0``.
 
 Their 2-homogeneous Bezout number is C(6, 3) = 20 (Rev (77)); the total
-degree is 2^6 = 64.  :func:`solve_five_point` tracks the 20 paths of a
-random linear-product start system ``(a_k . q)(b_k . d)`` (Rev (75)-(76)),
-detects and repairs path jumps, refines every endpoint, classifies the
-solutions and, on request, certifies them with Smale's alpha test, which
-together with the bound of 20 proves the solution set complete.
+degree is 2^6 = 64.  :func:`solve_five_point` tracks paths of a homotopy to
+these equations with the compiled tracker of :mod:`homotopy`, checks that the
+20 endpoints are distinct non-singular roots (residual after refinement, a
+rounding-safe projective distance, the condition number), re-tracks failed
+and coinciding paths, classifies the solutions and, on request, certifies
+them with Smale's alpha test, which together with the bound of 20 proves the
+solution set complete.
 
 Modes
 -----
-``"default"``
-    20 paths from the linear-product start system.
+``"parameter"`` (the default)
+    A parameter homotopy (Morgan-Sommese) from a stored generic complex
+    instance with its 20 roots (``relori/_fivepoint_start.py``).  Any basis
+    of span(M_1, ..., M_5) has the same roots, so the target equations are an
+    orthonormal basis of that span, rotated by an orthogonal Procrustes
+    rotation to the stored instance's orthonormal basis: the paths are short
+    and well conditioned.  The homotopy commutes with the swap
+    ``(q, d) -> (d, q)`` (the twisted-pair dual, Rev §1.2), so 10 paths are
+    tracked and the other 10 endpoints are their swaps.  Residuals and
+    condition numbers are always reported for the equations ``M_i /
+    ||M_i||_F`` themselves, so a nearly dependent set of rays shows as
+    ill-conditioned whatever basis was tracked.
 ``"symmetric"``
-    The equations are symmetric under the swap ``(q, d) -> (d, q)`` (Rev
-    (13), §1.2; the twisted-pair dual).  With a swap-symmetric start system
-    ``(a_k . q)(a_k . d)`` and the same patch on both groups the whole
-    homotopy commutes with the swap, so paths come in swapped pairs: 10 are
-    tracked and the other 10 endpoints are their swaps (Rev §3: "one only
-    needs to track 10 roots, not 20").
-``"parameter"``
-    A parameter homotopy (Morgan-Sommese) from a generic complex instance,
-    solved once per process with the default mode and cached, to the given
-    instance; also swap-symmetric, so 10 paths.
+    A swap-symmetric linear-product start ``(a_k . q)(a_k . d)`` with the
+    gamma trick (Rev §3: "one only needs to track 10 roots, not 20").
+``"linear_product"``
+    The 20 paths of the random linear-product start system
+    ``(a_k . q)(b_k . d)`` of Rev (75)-(76), App. C, with the gamma trick.
+
+All modes return the same solution set (the tests hold them to it).
 
 Conventions
 -----------
@@ -41,19 +50,21 @@ References
 B.K.P. Horn, "Relative Orientation Revisited", 1990: (8), (13)-(16), §3, App.
 B.2 (75)-(79), App. C.  B.K.P. Horn, "Relative Orientation", IJCV 4 (1990):
 (67) for the (b, q) formulation, §9 for the sign and dual ambiguities.
+A.P. Morgan and A.J. Sommese, "Coefficient-parameter polynomial
+continuation", Appl. Math. Comput. 29 (1989).
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 
 import numpy as np
 
 from homotopy import PolynomialSystem, VariableGroup
-from homotopy.homotopy import StraightLineHomotopy, random_gamma, random_patches
-from homotopy.jumps import _canonical
+from homotopy.homotopy import StraightLineHomotopy, homotopy_structure, random_gamma, random_patches
+from homotopy.jumps import projective_distance
 from homotopy.result import STATUS_CODES, PathStatus, _STATUS_LIST, complex_pairs, format_table
 from homotopy.solve import SolverOptions, as_generator, solve_homotopy
 from homotopy.start import StartSystem, linear_product_start_system, normalize_to_patches, _expand_products
@@ -64,8 +75,9 @@ from .rays import RayPairs
 __all__ = ["five_point_system", "bq_system", "solve_five_point", "solve_five_point_batch",
            "FivePointResult", "MODES"]
 
-MODES = ("default", "symmetric", "parameter")
+MODES = ("parameter", "symmetric", "linear_product")
 _GROUPS = (tuple(range(4)), tuple(range(4, 8)))
+_SWAP = np.array([4, 5, 6, 7, 0, 1, 2, 3])
 TOTAL_DEGREE_BOUND = 64
 MULTIHOMOGENEOUS_BOUND = 20
 
@@ -222,31 +234,48 @@ def _as_ray_arrays(left, right):
 # --------------------------------------------------------------------------- setup
 @dataclass(frozen=True)
 class _Setup:
-    start: PolynomialSystem
-    start_coefficients: np.ndarray
+    """A prepared homotopy for a chunk of instances."""
+
+    homotopy: StraightLineHomotopy
     roots: np.ndarray          # (P, 8) tracked start roots
-    patches: np.ndarray        # (2, 8)
-    gamma: complex
-    symmetric: bool
+    symmetric: bool            # only one path of each swap pair is tracked
+    quality: np.ndarray = None # coefficients of the equations M_i / |M_i|, q.d / 2 (N, 84)
 
 
-def _default_setup(rng) -> _Setup:
+def _swap(X):
+    """``(q, d) -> (d, q)`` on arrays (..., 8)."""
+    return X[..., _SWAP]
+
+
+@lru_cache(maxsize=None)
+def _structure():
+    f = five_point_system()
+    return homotopy_structure(f, f)
+
+
+def _normalized_equations(p):
+    """Coefficients (N, 84) of ``M_i / ||M_i||_F`` and ``q . d / 2`` (the quality equations)."""
+    f = five_point_system()
+    c = f.coefficients(p).real
+    c = c.reshape(len(p), -1)
+    c5 = c[:, :80].reshape(-1, 5, 4, 4)
+    c5 = 0.5 * (c5 + np.swapaxes(c5, 2, 3))          # symmetric exactly, as M_i is (Rev (13))
+    c5 = c5.reshape(-1, 5, 16) / np.linalg.norm(c5.reshape(-1, 5, 16), axis=2, keepdims=True)
+    return np.concatenate([c5.reshape(-1, 80), np.full((len(p), 4), 0.5)], axis=1)
+
+
+def _linear_product_setup(coefficients, rng) -> _Setup:
+    """The 20 paths of ``(a_k . q)(b_k . d)`` to target coefficients (N, 84) (Rev (75)-(76))."""
+    f = five_point_system()
     st = linear_product_start_system(np.ones((6, 2), dtype=np.int64), _GROUPS, 8, rng)
     A = random_patches(_GROUPS, 8, rng)
     X0 = st.roots(A)
-    return _Setup(st.system, st.system.term_coefficients, X0, A, random_gamma(rng), False)
+    h = StraightLineHomotopy(f, st.system, coefficients, st.system.term_coefficients,
+                             random_gamma(rng), A)
+    return _Setup(h, X0, False)
 
 
-def _symmetric_patches(rng):
-    c = rng.standard_normal(4) + 1j * rng.standard_normal(4)
-    c /= np.linalg.norm(c)
-    A = np.zeros((2, 8), dtype=np.complex128)
-    A[0, :4] = c
-    A[1, 4:] = c
-    return A
-
-
-def _symmetric_setup(rng) -> _Setup:
+def _symmetric_setup(coefficients, rng) -> _Setup:
     """Swap-symmetric start ``(a_k . q)(a_k . d)``; the 10 roots with equation 0 in the q-group."""
     a = rng.standard_normal((6, 4)) + 1j * rng.standard_normal((6, 4))
     a /= np.linalg.norm(a, axis=1, keepdims=True)
@@ -264,55 +293,145 @@ def _symmetric_setup(rng) -> _Setup:
                                                    VariableGroup(_GROUPS[1], True)])
     st = StartSystem(system=system, kind="linear_product", groups=_GROUPS, forms=tuple(forms),
                      degrees=tuple([(1, 1)] * 6))
-    A = _symmetric_patches(rng)
+    c = rng.standard_normal(4) + 1j * rng.standard_normal(4)
+    c /= np.linalg.norm(c)
+    A = np.zeros((2, 8), dtype=np.complex128)
+    A[0, :4] = c
+    A[1, 4:] = c
     X = st.roots(A)                                   # 20, in group_assignments order
     from homotopy.bezout import group_assignments
     assign = group_assignments(np.ones((6, 2), dtype=np.int64), [3, 3])
     keep = np.array([a_[0] == 0 for a_ in assign])
-    return _Setup(system, system.term_coefficients, X[keep], A, random_gamma(rng), True)
+    f = five_point_system()
+    h = StraightLineHomotopy(f, system, coefficients, system.term_coefficients, random_gamma(rng), A)
+    return _Setup(h, X[keep], True)
 
 
-_GENERIC_CACHE: dict = {}
+# The stored generic instance: an orthonormal basis B0 (16 x 5, column k the
+# row-major entries of a complex symmetric 4 x 4 matrix) of five generic
+# complex symmetric matrices, and its 20 solutions (unit norm per group).
+START_SEED = 20261217
 
 
-def _generic_instance(seed: int = 20261212):
-    """A generic complex instance and its 20 solutions, solved once per process (cached)."""
-    if seed in _GENERIC_CACHE:
-        return _GENERIC_CACHE[seed]
+@lru_cache(maxsize=None)
+def _start_instance():
+    """``(B0 (16, 5), roots (20, 8), representatives (10,))`` of the stored generic instance."""
+    from . import _fivepoint_start as s
+    B0 = (np.array([float.fromhex(v) for v in s.BASIS_RE]) + 1j * np.array(
+        [float.fromhex(v) for v in s.BASIS_IM])).reshape(16, 5)
+    X = (np.array([float.fromhex(v) for v in s.ROOTS_RE]) + 1j * np.array(
+        [float.fromhex(v) for v in s.ROOTS_IM])).reshape(20, 8)
+    return B0, X, np.array(s.REPRESENTATIVES)
+
+
+def _aligned_basis(M, B0):
+    """Orthonormal bases of span(M_1..M_5) per instance, rotated onto ``B0`` (Procrustes).
+
+    Parameters
+    ----------
+    M : ndarray (N, 5, 16)
+        The equations' coefficient vectors (real).
+    B0 : ndarray (16, 5)
+        The start basis (orthonormal columns).
+
+    Returns
+    -------
+    ndarray (N, 16, 5) complex: ``Q W`` with ``Q`` an orthonormal basis of the
+    span (QR) and ``W`` the unitary matrix minimising ``||Q W - B0||_F``
+    (``W = U V^H`` from the SVD ``Q^H B0 = U S V^H``).
+    """
+    Q, _ = np.linalg.qr(np.swapaxes(M, 1, 2))                 # (N, 16, 5)
+    U, _, Vh = np.linalg.svd(np.swapaxes(Q, 1, 2) @ B0)       # (N, 5, 5)
+    return _symmetrize(Q @ (U @ Vh))
+
+
+def _symmetrize(B):
+    """Make the 4 x 4 matrices held as columns of (..., 16, k) exactly symmetric."""
+    S = B.reshape(B.shape[:-2] + (4, 4, B.shape[-1]))
+    return (0.5 * (S + np.swapaxes(S, -3, -2))).reshape(B.shape)
+
+
+def _parameter_setup(quality) -> _Setup:
+    """The parameter homotopy from the stored instance to ``quality`` (N, 84), normalised equations."""
+    B0, X, rep = _start_instance()
+    N = len(quality)
+    B = _aligned_basis(quality[:, :80].reshape(N, 5, 16), B0)
+    a = np.empty((N, 84), dtype=np.complex128)
+    a[:, :80] = np.swapaxes(B, 1, 2).reshape(N, 80)
+    a[:, 80:] = 0.5
+    b = np.empty((1, 84), dtype=np.complex128)
+    b[0, :80] = B0.T.reshape(80)
+    b[0, 80:] = 0.5
+    h = StraightLineHomotopy.from_structure(_structure(), a, b, 1.0)
+    return _Setup(h, X[rep], True, quality)
+
+
+def _generate_start_instance(seed: int = START_SEED):
+    """Draw a generic complex instance and solve it, every root certified (to regenerate the store).
+
+    Five complex symmetric matrices with independent standard complex normal
+    entries, an orthonormal basis of their span (QR), and its 20 roots by the
+    linear-product homotopy, polished in mpmath and certified by the alpha
+    test (20 certified distinct roots of a system with Bezout number 20 are
+    all of them).  Returns ``(B0, X, representatives)`` as
+    :func:`_start_instance` does; raises ``RuntimeError`` if anything fails.
+    """
+    from homotopy.certify import certify
+    from homotopy.polish import polish
     rng = np.random.default_rng(seed)
-    p0 = (rng.standard_normal(45) + 1j * rng.standard_normal(45)) / np.sqrt(2)
+    A = (rng.standard_normal((5, 4, 4)) + 1j * rng.standard_normal((5, 4, 4))) / np.sqrt(2)
+    M0 = (A + np.swapaxes(A, 1, 2)) / 2
+    B0 = _symmetrize(np.linalg.qr(M0.reshape(5, 16).T)[0])
+    coef = np.concatenate([B0.T.reshape(80), np.full(4, 0.5)])[None]
+    su = _linear_product_setup(coef, rng)
+    out = solve_homotopy(su.homotopy, su.roots[None], rng=rng)
+    if not ((out["status"][0] == STATUS_CODES[PathStatus.SUCCESS]).all()
+            and out["jumps_detected"][0] == out["jumps_repaired"][0]):
+        raise RuntimeError("the generic start instance did not solve cleanly; try another seed")
     f = five_point_system()
-    for attempt in range(5):
-        su = _default_setup(rng)
-        h = StraightLineHomotopy(f, su.start, f.coefficients(p0[None]), su.start_coefficients,
-                                 su.gamma, su.patches)
-        out = solve_homotopy(h, su.roots[None], rng=rng)
-        ok = out["status"][0] == STATUS_CODES[PathStatus.SUCCESS]
-        if ok.all() and out["jumps_detected"][0] - out["jumps_repaired"][0] == 0:
-            X = out["x"][0]
-            _GENERIC_CACHE[seed] = (p0, X)
-            return p0, X
-    raise RuntimeError("internal error: could not solve the generic start instance")
+    P = random_patches(_GROUPS, 8, rng)
+    X = normalize_to_patches(out["x"][0], _GROUPS, P)
+    pol = polish(f, X, coefficients=coef[0], patches=P, digits=40)
+    Xp = pol.x_complex
+    cert = certify(f, Xp, coefficients=coef[0], patches=P)
+    if not (cert.proves_complete(MULTIHOMOGENEOUS_BOUND)):
+        raise RuntimeError("the generic start instance could not be certified complete")
+    X = Xp.copy()
+    for g in _GROUPS:
+        X[:, list(g)] /= np.linalg.norm(X[:, list(g)], axis=1, keepdims=True)
+    D = projective_distance(X[:, None, :], _swap(X)[None, :, :], _GROUPS)
+    partner = np.argmin(D, axis=1)
+    if not (np.sort(partner) == np.arange(20)).all() or (partner == np.arange(20)).any() \
+            or (partner[partner] != np.arange(20)).any():
+        raise RuntimeError("the generic start instance's roots are not in swap pairs")
+    rep = np.array(sorted({min(i, int(j)) for i, j in enumerate(partner)}))
+    return B0, X, rep
 
 
-def _parameter_setup(rng) -> _Setup:
-    p0, X = _generic_instance()
-    f = five_point_system()
-    A = _symmetric_patches(rng)
-    Xn = normalize_to_patches(X, _GROUPS, A)
-    # one representative per swap pair
-    Z = _canonical(Xn)
-    Zs = _canonical(normalize_to_patches(np.concatenate([X[:, 4:], X[:, :4]], axis=1), _GROUPS, A))
-    keep, used = [], np.zeros(len(X), dtype=bool)
-    for i in range(len(X)):
-        if used[i]:
-            continue
-        j = int(np.argmin(np.linalg.norm(Z - Zs[i], axis=1)))
-        used[i] = used[j] = True
-        keep.append(i)
-    if len(keep) != 10:
-        raise RuntimeError("internal error: generic solutions are not in swap pairs")
-    return _Setup(f, f.coefficients(p0), Xn[keep], A, random_gamma(rng), True)
+def _write_start_instance(path=None, seed: int = START_SEED):
+    """Regenerate ``relori/_fivepoint_start.py`` (exact hexadecimal floats)."""
+    import os
+    B0, X, rep = _generate_start_instance(seed)
+    path = path or os.path.join(os.path.dirname(__file__), "_fivepoint_start.py")
+    hx = lambda a: "[" + ", ".join(f"'{float(v).hex()}'" for v in a.ravel()) + "]"
+    with open(path, "w") as fh:
+        fh.write(f'''"""The stored generic instance of the five-point parameter homotopy (generated, do not edit).
+
+Made by ``relori.fivepoint._write_start_instance(seed={seed})``: an orthonormal
+basis of five generic complex symmetric 4 x 4 matrices (16 x 5, row-major
+entries, exact hexadecimal floats) and its 20 roots in P^3 x P^3 (unit norm per
+group), certified complete by the alpha test, with one representative of each
+swap pair (q, d) <-> (d, q).
+"""
+
+SEED = {seed}
+BASIS_RE = {hx(B0.real)}
+BASIS_IM = {hx(B0.imag)}
+ROOTS_RE = {hx(X.real)}
+ROOTS_IM = {hx(X.imag)}
+REPRESENTATIVES = {rep.tolist()}
+''')
+    return path
 
 
 # --------------------------------------------------------------------------- result
@@ -502,14 +621,13 @@ class FivePointResult:
 
 
 # --------------------------------------------------------------------------- solve
-def _setup(mode, rng):
-    if mode == "default":
-        return _default_setup(rng)
-    if mode == "symmetric":
-        return _symmetric_setup(rng)
+def _setup(mode, p, rng) -> _Setup:
     if mode == "parameter":
-        return _parameter_setup(rng)
-    raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+        return _parameter_setup(_normalized_equations(p))
+    f = five_point_system()
+    if mode == "symmetric":
+        return _symmetric_setup(f.coefficients(p), rng)
+    return _linear_product_setup(f.coefficients(p), rng)
 
 
 def _bilinear_normalize(v):
@@ -520,10 +638,21 @@ def _bilinear_normalize(v):
     return v / s[..., None]
 
 
-def solve_five_point_batch(left, right=None, *, seed=None, mode: str = "default",
+def _check_options(mode, digits, chunk_size, threads):
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+    if digits is not None and (not isinstance(digits, (int, np.integer)) or digits < 16):
+        raise ValueError(f"digits must be an integer >= 16, got {digits!r}")
+    if not (isinstance(chunk_size, (int, np.integer)) and chunk_size >= 1):
+        raise ValueError(f"chunk_size must be a positive integer, got {chunk_size!r}")
+    if threads is not None and not (isinstance(threads, (int, np.integer)) and threads >= 1):
+        raise ValueError(f"threads must be a positive integer or None, got {threads!r}")
+
+
+def solve_five_point_batch(left, right=None, *, seed=None, mode: str = "parameter",
                            certify: bool = False, digits: int = None,
                            options: SolverOptions = SolverOptions(), real_tol: float = 1e-8,
-                           chunk_size: int = 200):
+                           chunk_size: int = 4096, threads: int = None):
     """Solve many five-pair instances, tracking all their paths together.
 
     Parameters
@@ -531,42 +660,45 @@ def solve_five_point_batch(left, right=None, *, seed=None, mode: str = "default"
     left, right : array_like (N, 5, 3)
         Ray directions (any non-zero length) per instance; a single (5, 3)
         pair or a :class:`~relori.rays.RayPairs` is accepted too.
-    seed, mode, certify, digits, options, real_tol
+    seed, mode, certify, digits, options, real_tol, threads
         As in :func:`solve_five_point`.
     chunk_size : int
-        Instances tracked together (default 200): per path, a batch of a
-        few hundred instances is cheaper than a larger one, whose
-        per-instance coefficient matrices no longer stay in cache.
+        Instances prepared and tracked per call of the tracker (default
+        4096; bounds the memory of the intermediate arrays).
 
     Returns
     -------
     list of FivePointResult
         One per instance (a single result for unbatched input).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from relori.rays import random_rays
+    >>> rays = [random_rays(5, rng=k) for k in range(3)]
+    >>> res = solve_five_point_batch(np.stack([r.left for r in rays]), np.stack([r.right for r in rays]))
+    >>> [r.status for r in res], [r.n_finite for r in res]
+    (['ok', 'ok', 'ok'], [20, 20, 20])
     """
     t0 = time.perf_counter()
     L, Rr, batched = _as_ray_arrays(left, right)
-    if mode not in MODES:
-        raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
-    if digits is not None and (not isinstance(digits, (int, np.integer)) or digits < 16):
-        raise ValueError(f"digits must be an integer >= 16, got {digits!r}")
+    _check_options(mode, digits, chunk_size, threads)
     rng = as_generator(seed)
-    su = _setup(mode, rng)
-    f = five_point_system()
+    if threads is not None:
+        options = replace(options, threads=int(threads))
     p = _parameters(L, Rr)
-    if not (isinstance(chunk_size, (int, np.integer)) and chunk_size >= 1):
-        raise ValueError(f"chunk_size must be a positive integer, got {chunk_size!r}")
-    t1 = time.perf_counter()
     outs = []
+    t_setup = 0.0
     for a in range(0, len(L), chunk_size):
-        h = StraightLineHomotopy(f, su.start, f.coefficients(p[a:a + chunk_size]),
-                                 su.start_coefficients, su.gamma, su.patches)
-        outs.append(solve_homotopy(h, su.roots[None], options=options, rng=rng))
-    out = {k: np.concatenate([o[k] for o in outs]) for k in outs[0]}
+        ts = time.perf_counter()
+        su = _setup(mode, p[a:a + chunk_size], rng)
+        t_setup += time.perf_counter() - ts
+        outs.append(solve_homotopy(su.homotopy, su.roots[None], options=options, rng=rng,
+                                   symmetry=_swap if su.symmetric else None, quality=su.quality))
+    out = outs[0] if len(outs) == 1 else {k: np.concatenate([o[k] for o in outs]) for k in outs[0]}
     if su.symmetric:
         for k in ("x", "start"):
-            X = out[k]
-            Xs = np.concatenate([X[..., 4:], X[..., :4]], axis=-1)
-            out[k] = np.concatenate([X, Xs], axis=1)
+            out[k] = np.concatenate([out[k], _swap(out[k])], axis=1)
         for k in ("status", "residual", "condition", "winding", "accepted", "rejected", "retracked"):
             out[k] = np.concatenate([out[k], out[k]], axis=1)
     t2 = time.perf_counter()
@@ -574,15 +706,16 @@ def solve_five_point_batch(left, right=None, *, seed=None, mode: str = "default"
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):   # failed paths' rows
         results = _classify(out, L, Rr, p, mode, seed_rec, certify, digits, real_tol)
     t3 = time.perf_counter()
+    n = len(results)
     for r in results:
-        r.timings.update({"setup": t1 - t0, "track": t2 - t1, "classify": (t3 - t2) / len(results),
-                          "total": (t3 - t0) / len(results)})
+        r.timings.update({"setup": t_setup / n, "track": (t2 - t0 - t_setup) / n,
+                          "classify": (t3 - t2) / n, "total": (t3 - t0) / n})
     return results if batched else results[0]
 
 
-def solve_five_point(left, right=None, *, seed=None, mode: str = "default", certify: bool = False,
+def solve_five_point(left, right=None, *, seed=None, mode: str = "parameter", certify: bool = False,
                      digits: int = None, options: SolverOptions = SolverOptions(),
-                     real_tol: float = 1e-8) -> FivePointResult:
+                     real_tol: float = 1e-8, threads: int = None) -> FivePointResult:
     """Every solution of the relative orientation problem for five ray pairs.
 
     Parameters
@@ -591,8 +724,9 @@ def solve_five_point(left, right=None, *, seed=None, mode: str = "default", cert
         Left and right ray directions (non-zero, finite; normalised here), or
         a :class:`~relori.rays.RayPairs` of five pairs as ``left`` alone.
     seed : int, numpy.random.Generator or None
-        Start system, patches and gamma; same seed, same result.
-    mode : {"default", "symmetric", "parameter"}
+        Start system, patches and gamma (and the fresh gammas of a repair);
+        same seed, same result.
+    mode : {"parameter", "symmetric", "linear_product"}
         See the module docstring; all return the same solution set.
     certify : bool
         Prove each solution with Smale's alpha test (exact rational
@@ -605,6 +739,8 @@ def solve_five_point(left, right=None, *, seed=None, mode: str = "default", cert
         Tracker, endgame and repair settings.
     real_tol : float
         Relative imaginary part below which a solution counts as real.
+    threads : int, optional
+        Threads of the compiled tracker (default: every core of the process).
 
     Returns
     -------
@@ -643,7 +779,7 @@ def solve_five_point(left, right=None, *, seed=None, mode: str = "default", cert
             raise ValueError(f"left must have shape (5, 3), got {L.shape}; "
                              "use solve_five_point_batch for batches")
     return solve_five_point_batch(left, right, seed=seed, mode=mode, certify=certify,
-                                  digits=digits, options=options, real_tol=real_tol)
+                                  digits=digits, options=options, real_tol=real_tol, threads=threads)
 
 
 def _classify(out, L, Rr, p, mode, seed, certify, digits, real_tol):
@@ -675,6 +811,7 @@ def _classify(out, L, Rr, p, mode, seed, certify, digits, real_tol):
     qn = np.where(re, qreal + 0j, _bilinear_normalize(q))
     dn = np.where(re, dreal + 0j, _bilinear_normalize(d))
     Ms = np.einsum("niab,abuv->niuv", p.reshape(N, 5, 3, 3), _basis_matrices())
+    Ms = Ms / np.linalg.norm(Ms, axis=(2, 3), keepdims=True)
     resid = np.abs(np.einsum("npu,niuv,npv->npi", qn, Ms, dn)).max(axis=-1)
     Rm, bv = sol.rb_from_qd(qn, dn)
     # positivity: alpha, beta of IJCV (2)-(5) for the real solutions; they are odd in b,
@@ -699,13 +836,15 @@ def _classify(out, L, Rr, p, mode, seed, certify, digits, real_tol):
     bn = np.where(re, breal + 0j, bc)
     E = _essential(Rm, bn, is_real)
     # twisted-pair partners: (q, d) -> (d, q), the same point of P^3 x P^3 as the dual (d, -q)
-    Zc = _proj_canon(np.concatenate([qn, dn], axis=-1))
-    Zsc = _proj_canon(np.concatenate([dn, qn], axis=-1))
-    Dm = np.linalg.norm(Zc[:, None, :, :] - Zsc[:, :, None, :], axis=-1)   # (N, P, P)
-    Dm = np.where(finite[:, None, :], Dm, np.inf)
-    jmin = np.argmin(Dm, axis=-1)
-    partner = np.where(np.take_along_axis(Dm, jmin[..., None], -1)[..., 0] < 1e-6, jmin, -1)
-    factor = 2 if mode != "default" else 1
+    if mode == "linear_product":
+        Dm = projective_distance(X[:, :, None, :], _swap(X)[:, None, :, :], _GROUPS)   # (N, P, P)
+        Dm = np.where(finite[:, None, :], Dm, np.inf)
+        jmin = np.argmin(Dm, axis=-1)
+        partner = np.where(np.take_along_axis(Dm, jmin[..., None], -1)[..., 0] < 1e-6, jmin, -1)
+        factor = 1
+    else:   # the second half of the paths are the swaps of the first
+        partner = np.broadcast_to((np.arange(P) + P // 2) % P, (N, P))
+        factor = 2
     results = []
     for i in range(N):
         f = finite[i]
@@ -744,16 +883,6 @@ def _pivot(v):
     """The largest-magnitude coordinate of each row, shape (..., 1)."""
     k = np.argmax(np.abs(v), axis=-1)
     return np.take_along_axis(v, k[..., None], axis=-1)
-
-
-def _proj_canon(X):
-    """Canonical representative of points of P^3 x P^3 (each group: pivot 1, unit norm)."""
-    out = np.empty_like(X)
-    for g in _GROUPS:
-        v = X[..., list(g)]
-        v = v / _pivot(v)
-        out[..., list(g)] = v / np.linalg.norm(v, axis=-1, keepdims=True)
-    return out
 
 
 def _essential(R, b, is_real):

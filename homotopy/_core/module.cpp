@@ -1,0 +1,344 @@
+// Python bindings of the tracking core (nanobind).  The only door is
+// homotopy/tracker.py: it converts options, checks dtypes and shapes and
+// hands over C-contiguous arrays; everything here runs without the GIL.
+#include <nanobind/nanobind.h>
+#include <nanobind/ndarray.h>
+#include <nanobind/stl/string.h>
+
+#include <atomic>
+#include <complex>
+#include <cstdint>
+#include <cstring>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "evaluate.hpp"
+#include "parallel.hpp"
+#include "program.hpp"
+#include "track.hpp"
+
+namespace nb = nanobind;
+using namespace nb::literals;
+using hc::cx;
+
+namespace {
+
+using cplx = std::complex<double>;
+template <class T>
+using In = nb::ndarray<const T, nb::c_contig, nb::device::cpu>;
+template <class T>
+using Out = nb::ndarray<nb::numpy, T>;
+
+static_assert(sizeof(cx) == sizeof(cplx), "cx must have the layout of std::complex<double>");
+
+template <class T>
+Out<T> new_array(std::vector<size_t> shape, T fill = T()) {
+    size_t size = 1;
+    for (size_t s : shape) size *= s;
+    T* data = new T[size > 0 ? size : 1];
+    std::fill(data, data + (size > 0 ? size : 1), fill);
+    nb::capsule owner(data, [](void* p) noexcept { delete[] static_cast<T*>(p); });
+    return Out<T>(data, shape.size(), shape.data(), owner);
+}
+
+const cx* cptr(const In<cplx>& a) { return reinterpret_cast<const cx*>(a.data()); }
+cx* cptr(Out<cplx>& a) { return reinterpret_cast<cx*>(a.data()); }
+
+void require(bool ok, const std::string& what) {
+    if (!ok) throw nb::value_error(what.c_str());
+}
+
+// Coefficient arrays of shape (N or 1, n_terms): row of instance i.
+struct Coefs {
+    const cx* data = nullptr;
+    size_t stride = 0;   // 0: shared by all instances
+    const cx* row(size_t i) const { return data + stride * i; }
+};
+
+Coefs coefs(const In<cplx>& a, size_t N, const hc::Program& P, const char* name) {
+    require(a.ndim() == 2 && a.shape(1) == static_cast<size_t>(P.n_terms),
+            std::string(name) + " must have shape (N, n_terms)");
+    require(a.shape(0) == N || a.shape(0) == 1, std::string(name) + ": first axis must be N or 1");
+    return {cptr(a), a.shape(0) == 1 ? 0 : static_cast<size_t>(P.n_terms)};
+}
+
+// Coefficients for the quality report, when given (qarr keeps the array alive).
+Coefs optional_coefs(const nb::object& quality, In<cplx>& qarr, size_t N, const hc::Program& P) {
+    if (quality.is_none()) return Coefs{};
+    qarr = nb::cast<In<cplx>>(quality);
+    return coefs(qarr, N, P, "quality");
+}
+
+void check_points(const In<cplx>& x, const hc::Program& P, const char* name) {
+    require(x.ndim() == 3 && x.shape(2) == static_cast<size_t>(P.n),
+            std::string(name) + " must have shape (N, P, n) with n = " + std::to_string(P.n));
+}
+
+hc::Program make_program(In<int64_t> exps, In<int64_t> eq, int m, In<int64_t> group_of) {
+    require(exps.ndim() == 2, "exponents must be a 2-d array (terms, n)");
+    require(eq.ndim() == 1 && eq.shape(0) == exps.shape(0), "term_equation must have one entry per term");
+    require(group_of.ndim() == 1 && group_of.shape(0) == exps.shape(1), "group_of must have one entry per variable");
+    try {
+        return hc::Program::build(exps.data(), static_cast<int>(exps.shape(0)), static_cast<int>(exps.shape(1)),
+                                  eq.data(), m, group_of.data());
+    } catch (const std::invalid_argument& e) {
+        throw nb::value_error(e.what());
+    }
+}
+
+// Jobs handed out to the worker threads in order (each path's result depends on the path alone).
+struct SharedJobs final : hc::JobSource {
+    std::vector<hc::Job>& jobs;
+    std::atomic<size_t>& counter;
+    SharedJobs(std::vector<hc::Job>& j, std::atomic<size_t>& c) : jobs(j), counter(c) {}
+    hc::Job* next() override {
+        size_t k = counter.fetch_add(1);
+        return k < jobs.size() ? &jobs[k] : nullptr;
+    }
+};
+
+void run_parallel(const hc::Program& P, const hc::Settings& s, std::vector<hc::Job>& jobs, int threads) {
+    nb::gil_scoped_release release;
+    std::atomic<size_t> counter{0};
+    // four lanes per worker: no more workers than there are groups of four paths
+    int workers = std::max(1, std::min<int>(threads, static_cast<int>((jobs.size() + 3) / 4)));
+    hc::parallel_for(workers, workers, [&](int, int) {
+        SharedJobs src(jobs, counter);
+        hc::run_jobs(P, s, src);
+    });
+}
+
+// Path tracking over instances x paths, with optional refinement and quality at the end.
+nb::dict track(const hc::Program& P, In<cplx> a, In<cplx> delta, In<cplx> x0, In<cplx> waypoints,
+               In<uint8_t> active, const hc::Settings& s, int refine_iterations, nb::object quality,
+               bool keep_waypoints, int threads) {
+    check_points(x0, P, "x0");
+    const size_t N = x0.shape(0), Pn = x0.shape(1), n = P.n;
+    Coefs A = coefs(a, N, P, "a"), D = coefs(delta, N, P, "delta");
+    In<cplx> qarr;
+    Coefs Q = optional_coefs(quality, qarr, N, P);
+    bool shared_wp = waypoints.ndim() == 1;
+    require(shared_wp || (waypoints.ndim() == 3 && waypoints.shape(0) == N && waypoints.shape(1) == Pn),
+            "waypoints must have shape (K + 1,) or (N, P, K + 1)");
+    const size_t K1 = waypoints.shape(waypoints.ndim() - 1);
+    require(K1 >= 2, "waypoints: need at least two (one segment)");
+    require(active.ndim() == 2 && active.shape(0) == N && active.shape(1) == Pn, "active must have shape (N, P)");
+
+    auto x = new_array<cplx>({N, Pn, n});
+    auto xw = new_array<cplx>(keep_waypoints ? std::vector<size_t>{N, Pn, K1, n} : std::vector<size_t>{0});
+    auto code = new_array<int32_t>({N, Pn}, hc::TRACKING);
+    auto segment = new_array<int32_t>({N, Pn});
+    auto accepted = new_array<int32_t>({N, Pn});
+    auto rejected = new_array<int32_t>({N, Pn});
+    auto tau = new_array<double>({N, Pn});
+    auto step = new_array<double>({N, Pn});
+    auto t = new_array<cplx>({N, Pn});
+    auto residual = new_array<double>({N, Pn}, INFINITY);
+    auto condition = new_array<double>({N, Pn}, INFINITY);
+    auto nstep = new_array<double>({N, Pn}, INFINITY);
+    std::memcpy(x.data(), x0.data(), sizeof(cplx) * N * Pn * n);
+
+    std::vector<hc::PathState> states(N * Pn);
+    std::vector<hc::Job> jobs;
+    const cx* wp = cptr(waypoints);
+    for (size_t k = 0; k < N * Pn; ++k) {
+        if (!active.data()[k]) continue;
+        const size_t i = k / Pn;
+        hc::Job j;
+        j.a = A.row(i);
+        j.delta = D.row(i);
+        j.quality = Q.data ? Q.row(i) : nullptr;
+        j.waypoints = shared_wp ? wp : wp + k * K1;
+        j.n_segments = static_cast<int>(K1 - 1);
+        j.refine_iterations = refine_iterations;
+        j.x = cptr(x) + k * n;
+        j.x_waypoints = keep_waypoints ? cptr(xw) + k * K1 * n : nullptr;
+        j.state = &states[k];
+        j.residual = residual.data() + k;
+        j.condition = condition.data() + k;
+        j.newton_step = nstep.data() + k;
+        jobs.push_back(j);
+    }
+    run_parallel(P, s, jobs, threads);
+    for (size_t k = 0; k < N * Pn; ++k) {
+        if (!active.data()[k]) continue;
+        const hc::PathState& st = states[k];
+        code.data()[k] = st.code;
+        segment.data()[k] = st.segment;
+        accepted.data()[k] = st.accepted;
+        rejected.data()[k] = st.rejected;
+        tau.data()[k] = st.tau;
+        step.data()[k] = st.step;
+        reinterpret_cast<cx*>(t.data())[k] = st.t;
+    }
+    nb::dict out;
+    out["x"] = x;
+    out["x_waypoints"] = xw;
+    out["code"] = code;
+    out["segment"] = segment;
+    out["accepted"] = accepted;
+    out["rejected"] = rejected;
+    out["tau"] = tau;
+    out["step"] = step;
+    out["t"] = t;
+    out["residual"] = residual;
+    out["condition"] = condition;
+    out["newton_step"] = nstep;
+    return out;
+}
+
+// Newton refinement and quality at fixed coefficients c (N or 1, n_terms).
+nb::dict refine(const hc::Program& P, In<cplx> c, In<cplx> x0, In<uint8_t> mask, int iterations,
+                nb::object quality, double tol, int threads) {
+    check_points(x0, P, "x");
+    const size_t N = x0.shape(0), Pn = x0.shape(1), n = P.n;
+    Coefs C = coefs(c, N, P, "c");
+    In<cplx> qarr;
+    Coefs Q = optional_coefs(quality, qarr, N, P);
+    require(mask.ndim() == 2 && mask.shape(0) == N && mask.shape(1) == Pn, "mask must have shape (N, P)");
+    auto x = new_array<cplx>({N, Pn, n});
+    auto residual = new_array<double>({N, Pn}, INFINITY);
+    auto condition = new_array<double>({N, Pn}, INFINITY);
+    auto nstep = new_array<double>({N, Pn}, INFINITY);
+    std::memcpy(x.data(), x0.data(), sizeof(cplx) * N * Pn * n);
+    const cx zero_t;
+    std::vector<hc::Job> jobs;
+    for (size_t k = 0; k < N * Pn; ++k) {
+        if (!mask.data()[k]) continue;
+        bool finite = true;
+        for (size_t j = 0; j < n; ++j) finite = finite && hc::is_finite(cptr(x)[k * n + j]);
+        if (!finite) continue;
+        const size_t i = k / Pn;
+        hc::Job j;
+        j.a = C.row(i);
+        j.quality = Q.data ? Q.row(i) : nullptr;
+        j.waypoints = &zero_t;
+        j.n_segments = 0;
+        j.track = false;
+        j.refine_iterations = std::max(iterations, 0);
+        j.x = cptr(x) + k * n;
+        j.residual = residual.data() + k;
+        j.condition = condition.data() + k;
+        j.newton_step = nstep.data() + k;
+        jobs.push_back(j);
+    }
+    hc::Settings s;
+    s.refine_tol = tol;
+    run_parallel(P, s, jobs, threads);
+    nb::dict out;
+    out["x"] = x;
+    out["residual"] = residual;
+    out["condition"] = condition;
+    out["newton_step"] = nstep;
+    return out;
+}
+
+// H, dH/dx and dH/dt at points x (N, P, n) and times t (N, P), with fixed patch
+// coefficients v (N or 1, n): the patch row of group g is sum_{j in g} v_j x_j - 1.
+nb::tuple evaluate(const hc::Program& P, In<cplx> a, In<cplx> delta, In<cplx> x, In<cplx> t, In<cplx> v) {
+    check_points(x, P, "x");
+    const size_t N = x.shape(0), Pn = x.shape(1), n = P.n;
+    Coefs A = coefs(a, N, P, "a"), D = coefs(delta, N, P, "delta");
+    require(t.ndim() == 2 && t.shape(0) == N && t.shape(1) == Pn, "t must have shape (N, P)");
+    require(v.ndim() == 2 && (v.shape(0) == N || v.shape(0) == 1) && v.shape(1) == n, "patches must have shape (N or 1, n)");
+    auto H = new_array<cplx>({N, Pn, n});
+    auto J = new_array<cplx>({N, Pn, n, n});
+    auto Ht = new_array<cplx>({N, Pn, n});
+    {
+        nb::gil_scoped_release release;
+        std::vector<cx> c(P.n_terms), zero(n), mv(P.n_basis);
+        for (size_t i = 0; i < N; ++i) {
+            const cx* vi = cptr(v) + (v.shape(0) == 1 ? 0 : i * n);
+            for (size_t p = 0; p < Pn; ++p) {
+                const size_t k = i * Pn + p;
+                const cx* xk = cptr(x) + k * n;
+                const cx tk = cptr(t)[k];
+                for (int q = 0; q < P.n_terms; ++q) c[q] = hc::fma(tk, D.row(i)[q], A.row(i)[q]);
+                hc::eval_HJ(P, c.data(), xk, vi, mv.data(), cptr(H) + k * n, cptr(J) + k * n * n);
+                hc::eval_H(P, D.row(i), xk, zero.data(), mv.data(), cptr(Ht) + k * n);
+                for (int g = 0; g < P.n_groups; ++g) cptr(Ht)[k * n + P.m + g] = cx();
+            }
+        }
+    }
+    return nb::make_tuple(H, J, Ht);
+}
+
+// Clusters of coinciding points under the rounding-safe projective distance.
+nb::tuple coincidences(const hc::Program& P, In<cplx> x, In<uint8_t> mask, In<double> tol) {
+    check_points(x, P, "points");
+    const size_t N = x.shape(0), Pn = x.shape(1), n = P.n;
+    require(mask.ndim() == 2 && mask.shape(0) == N && mask.shape(1) == Pn, "mask must have shape (N, P)");
+    require(tol.ndim() == 2 && tol.shape(0) == N && tol.shape(1) == Pn, "tol must have shape (N, P)");
+    auto labels = new_array<int64_t>({N, Pn}, -1);
+    auto nearest = new_array<double>({N, Pn}, INFINITY);
+    {
+        nb::gil_scoped_release release;
+        const cx* X = cptr(x);
+        for (size_t i = 0; i < N; ++i)
+            for (size_t p = 0; p < Pn; ++p) {
+                const size_t kp = i * Pn + p;
+                if (!mask.data()[kp]) continue;
+                for (size_t q = 0; q < p; ++q) {
+                    const size_t kq = i * Pn + q;
+                    if (!mask.data()[kq]) continue;
+                    double d = hc::projective_distance(P, X + kq * n, X + kp * n);
+                    if (d < nearest.data()[kp]) nearest.data()[kp] = d;
+                    if (d < nearest.data()[kq]) nearest.data()[kq] = d;
+                    if (d < std::max(tol.data()[kp], tol.data()[kq])) {
+                        if (labels.data()[kp] < 0) labels.data()[kp] = static_cast<int64_t>(q);
+                        if (labels.data()[kq] < 0) labels.data()[kq] = static_cast<int64_t>(q);
+                    }
+                }
+            }
+    }
+    return nb::make_tuple(labels, nearest);
+}
+
+}  // namespace
+
+NB_MODULE(_core_ext, m) {
+    m.doc() = "The compiled tracking core of homotopy (use homotopy.tracker, not this module).";
+    // compiled programs live in module-level caches until the interpreter exits
+    nb::set_leak_warnings(false);
+
+    nb::class_<hc::Program>(m, "Program")
+        .def(nb::new_(&make_program), "exponents"_a, "term_equation"_a, "m"_a, "group_of"_a)
+        .def_ro("n", &hc::Program::n)
+        .def_ro("m", &hc::Program::m)
+        .def_ro("n_groups", &hc::Program::n_groups)
+        .def_ro("n_terms", &hc::Program::n_terms)
+        .def_ro("n_monomials", &hc::Program::n_basis)
+        .def_ro("n_jacobian_entries", &hc::Program::n_jac)
+        .def_ro("max_degree", &hc::Program::max_degree)
+        .def("__repr__", &hc::Program::describe);
+
+    nb::class_<hc::Settings>(m, "Settings")
+        .def(nb::init<>())
+        .def_rw("initial_step", &hc::Settings::initial_step)
+        .def_rw("max_step", &hc::Settings::max_step)
+        .def_rw("min_step", &hc::Settings::min_step)
+        .def_rw("max_steps", &hc::Settings::max_steps)
+        .def_rw("target_correction", &hc::Settings::target_correction)
+        .def_rw("max_correction", &hc::Settings::max_correction)
+        .def_rw("contraction", &hc::Settings::contraction)
+        .def_rw("newton_tol", &hc::Settings::newton_tol)
+        .def_rw("growth", &hc::Settings::growth)
+        .def_rw("shrink", &hc::Settings::shrink)
+        .def_rw("min_shrink", &hc::Settings::min_shrink)
+        .def_rw("safety", &hc::Settings::safety)
+        .def_rw("predictor", &hc::Settings::predictor)
+        .def_rw("refine_tol", &hc::Settings::refine_tol);
+
+    m.def("track", &track, "program"_a, "a"_a, "delta"_a, "x0"_a, "waypoints"_a, "active"_a, "settings"_a,
+          "refine_iterations"_a, "quality"_a.none(), "keep_waypoints"_a, "threads"_a);
+    m.def("refine", &refine, "program"_a, "c"_a, "x"_a, "mask"_a, "iterations"_a, "quality"_a.none(), "tol"_a,
+          "threads"_a);
+    m.def("evaluate", &evaluate, "program"_a, "a"_a, "delta"_a, "x"_a, "t"_a, "patches"_a);
+    m.def("coincidences", &coincidences, "program"_a, "points"_a, "mask"_a, "tol"_a);
+    m.attr("TRACKING") = static_cast<int>(hc::TRACKING);
+    m.attr("REACHED") = static_cast<int>(hc::REACHED);
+    m.attr("MIN_STEP_SIZE") = static_cast<int>(hc::MIN_STEP_SIZE);
+    m.attr("MAX_STEPS") = static_cast<int>(hc::MAX_STEPS);
+    m.attr("FAILED") = static_cast<int>(hc::FAILED);
+}

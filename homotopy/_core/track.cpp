@@ -1,0 +1,707 @@
+#include "track.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "lanes.hpp"
+
+namespace hc {
+
+void normalize_groups(const Program& P, cx* x) {
+    for (int g = 0; g < P.n_groups; ++g) {
+        double s = 0.0;
+        for (int p = P.group_ptr[g]; p < P.group_ptr[g + 1]; ++p) s += norm2(x[P.group_idx[p]]);
+        s = std::sqrt(s);
+        if (s > 0.0 && std::isfinite(s)) {
+            double r = 1.0 / s;
+            for (int p = P.group_ptr[g]; p < P.group_ptr[g + 1]; ++p) x[P.group_idx[p]] *= r;
+        }
+    }
+}
+
+double projective_distance(const Program& P, const cx* x, const cx* y) {
+    double worst = 0.0;
+    for (int g = 0; g < P.n_groups; ++g) {
+        double nx = 0.0, ny = 0.0;
+        cx ip;
+        for (int p = P.group_ptr[g]; p < P.group_ptr[g + 1]; ++p) {
+            int j = P.group_idx[p];
+            nx += norm2(x[j]);
+            ny += norm2(y[j]);
+            ip += cmul_conj(x[j], y[j]);
+        }
+        nx = std::sqrt(nx);
+        ny = std::sqrt(ny);
+        if (!(nx > 0.0) || !(ny > 0.0)) return INFINITY;
+        double a = abs(ip);
+        cx ph = a > 0.0 ? cx(ip.re / a, ip.im / a) : cx(1.0);
+        double s = 0.0;
+        for (int p = P.group_ptr[g]; p < P.group_ptr[g + 1]; ++p) {
+            int j = P.group_idx[p];
+            s += norm2((1.0 / ny) * y[j] - (1.0 / nx) * (x[j] * ph));
+        }
+        if (!(s <= worst)) worst = s;
+    }
+    return std::sqrt(worst);
+}
+
+namespace {
+
+constexpr int L = 4;   // Taylor coefficients 0..3 of the path
+
+double error_exponent(int predictor) {
+    switch (predictor) {
+        case TAYLOR2: return 1.0 / 3.0;
+        case TAYLOR1: return 0.5;
+        default: return 0.25;
+    }
+}
+
+template <int W>
+class LaneEngine {
+    using Vc = V<W>;
+    enum Phase { IDLE, INIT, TRACK, REFINE, QUALITY };
+
+    struct Lane {
+        Job* job = nullptr;
+        int phase = IDLE;
+        int seg = 0;
+        double tau = 0.0, h = 0.0, prev_len = 0.0, hh = 0.0;
+        bool last = false;
+        cx t0, dt;
+        int steps = 0, accepted = 0, rejected = 0, iters = 0;
+        int32_t code = TRACKING;
+        double nstep = INFINITY, fro = 0.0, residual = INFINITY;
+    };
+
+   public:
+    LaneEngine(const Program& P, const Settings& s)
+        : P_(P), s_(s), n_(P.n), T_(P.n_terms), expo_(error_exponent(s.predictor)),
+          x_(n_), X_(n_ * L), S_(P.n_basis * L), mv_(P.n_basis), ca_(T_), cd_(T_), c0_(T_), ct_(T_), c1_(T_),
+          H_(n_), rhs_(n_), xp_(n_), xq_(n_), d1_(n_), d2_(n_), v_(n_), vt_(n_), LUc_(n_ * n_),
+          LUt_(n_ * n_), invc_(n_), invt_(n_), work_(n_), pivc_(n_ * W), pivt_(n_ * W) {
+        // benign data in idle lanes: unit points, zero coefficients
+        for (auto* arr : {&x_, &xp_, &xq_, &v_, &vt_})
+            for (int j = 0; j < n_; ++j) vset((*arr)[j], 1.0 / std::sqrt(double(n_)));
+        for (auto* arr : {&ca_, &cd_, &c0_, &ct_, &c1_})
+            for (auto& z : *arr) vzero(z);
+        for (int k = 0; k < n_ * n_; ++k) {
+            vset(LUc_[k], (k % (n_ + 1)) == 0 ? 1.0 : 0.0);
+            vcopy(LUt_[k], LUc_[k]);
+        }
+        for (int k = 0; k < n_; ++k) {
+            vset(invc_[k], 1.0);
+            vset(invt_[k], 1.0);
+            for (int l = 0; l < W; ++l) pivc_[k * W + l] = pivt_[k * W + l] = k;
+        }
+        for (auto& z : X_) vzero(z);
+        for (auto& z : S_) vzero(z);
+        all_unit_ = std::all_of(P.jac_factor.begin(), P.jac_factor.end(), [](double f) { return f == 1.0; });
+    }
+
+    void run(JobSource& src) {
+        for (int l = 0; l < W; ++l) load(l, src.next());
+        while (true) {
+            bool busy = false;
+            for (int l = 0; l < W; ++l) busy = busy || lanes_[l].phase != IDLE;
+            if (!busy) break;
+            iterate();
+            for (int l = 0; l < W; ++l)
+                if (lanes_[l].phase == IDLE && lanes_[l].job == nullptr && !exhausted_) {
+                    Job* j = src.next();
+                    if (!j) exhausted_ = true;
+                    load(l, j);
+                }
+        }
+    }
+
+   private:
+    const Program& P_;
+    const Settings& s_;
+    const int n_, T_;
+    const double expo_;
+    bool all_unit_ = false, exhausted_ = false;
+    std::vector<Vc> x_, X_, S_, mv_, ca_, cd_, c0_, ct_, c1_, H_, rhs_, xp_, xq_, d1_, d2_, v_, vt_, LUc_, LUt_,
+        invc_, invt_, work_;
+    std::vector<int> pivc_, pivt_;
+    Lane lanes_[W];
+
+    // ---------------------------------------------------------------- per-lane data moves
+    void lane_copy(std::vector<Vc>& dst, const std::vector<Vc>& src, int l) {
+        for (size_t k = 0; k < dst.size(); ++k) {
+            dst[k].re[l] = src[k].re[l];
+            dst[k].im[l] = src[k].im[l];
+        }
+    }
+    void lane_store(const std::vector<Vc>& src, int l, cx* out) const {
+        for (int j = 0; j < n_; ++j) out[j] = lane(src[j], l);
+    }
+    void lane_coefficients(std::vector<Vc>& dst, int l, const cx* a, const cx* d, cx t) {
+        if (d)
+            for (int q = 0; q < T_; ++q) set_lane(dst[q], l, fma(t, d[q], a[q]));
+        else
+            for (int q = 0; q < T_; ++q) set_lane(dst[q], l, a[q]);
+    }
+    void lane_normalize(std::vector<Vc>& x, int l) {
+        for (int g = 0; g < P_.n_groups; ++g) {
+            double s = 0.0;
+            for (int p = P_.group_ptr[g]; p < P_.group_ptr[g + 1]; ++p) s += norm2(lane(x[P_.group_idx[p]], l));
+            s = std::sqrt(s);
+            if (s > 0.0 && std::isfinite(s))
+                for (int p = P_.group_ptr[g]; p < P_.group_ptr[g + 1]; ++p) {
+                    Vc& z = x[P_.group_idx[p]];
+                    z.re[l] /= s;
+                    z.im[l] /= s;
+                }
+        }
+    }
+
+    // ---------------------------------------------------------------- vector kernels
+    void normalize_all(std::vector<Vc>& x) {
+        for (int g = 0; g < P_.n_groups; ++g) {
+            double s[W];
+            for (int l = 0; l < W; ++l) s[l] = 0.0;
+            for (int p = P_.group_ptr[g]; p < P_.group_ptr[g + 1]; ++p) {
+                const Vc& z = x[P_.group_idx[p]];
+                HC_LANES s[l] += z.re[l] * z.re[l] + z.im[l] * z.im[l];
+            }
+            HC_LANES {
+                double r = std::sqrt(s[l]);
+                s[l] = (r > 0.0 && r < INFINITY) ? 1.0 / r : 1.0;
+            }
+            for (int p = P_.group_ptr[g]; p < P_.group_ptr[g + 1]; ++p) {
+                Vc& z = x[P_.group_idx[p]];
+                HC_LANES {
+                    z.re[l] *= s[l];
+                    z.im[l] *= s[l];
+                }
+            }
+        }
+    }
+
+    void group_norm_max(const std::vector<Vc>& d, double* out) const {
+        for (int l = 0; l < W; ++l) out[l] = 0.0;
+        for (int g = 0; g < P_.n_groups; ++g) {
+            double s[W];
+            for (int l = 0; l < W; ++l) s[l] = 0.0;
+            for (int p = P_.group_ptr[g]; p < P_.group_ptr[g + 1]; ++p) {
+                const Vc& z = d[P_.group_idx[p]];
+                HC_LANES s[l] += z.re[l] * z.re[l] + z.im[l] * z.im[l];
+            }
+            for (int l = 0; l < W; ++l)
+                if (!(s[l] <= out[l])) out[l] = s[l];   // propagates NaN
+        }
+        for (int l = 0; l < W; ++l) out[l] = std::sqrt(out[l]);
+    }
+
+    void monomials(const std::vector<Vc>& x) {
+        vset(mv_[0], 1.0);
+        const int* par = P_.parent.data();
+        const int* var = P_.var.data();
+        for (int i = 1; i < P_.n_basis; ++i) vmul(mv_[i], mv_[par[i]], x[var[i]]);
+    }
+
+    void eval_rows(const std::vector<Vc>& c, std::vector<Vc>& H) {
+        const int* ep = P_.eq_ptr.data();
+        const int* tm = P_.term_mono.data();
+        for (int k = 0; k < P_.m; ++k) {
+            Vc s0, s1;
+            vzero(s0);
+            vzero(s1);
+            int t = ep[k];
+            const int end = ep[k + 1];
+            for (; t + 1 < end; t += 2) {
+                vfma(s0, c[t], mv_[tm[t]]);
+                vfma(s1, c[t + 1], mv_[tm[t + 1]]);
+            }
+            if (t < end) vfma(s0, c[t], mv_[tm[t]]);
+            vadd(H[k], s0, s1);
+        }
+    }
+
+    void patch_rows(const std::vector<Vc>& x, const std::vector<Vc>& v, std::vector<Vc>& H, Vc* J) {
+        for (int g = 0; g < P_.n_groups; ++g) {
+            Vc s;
+            vset(s, -1.0);
+            Vc* row = J ? J + (P_.m + g) * n_ : nullptr;
+            if (row)
+                for (int j = 0; j < n_; ++j) vzero(row[j]);
+            for (int p = P_.group_ptr[g]; p < P_.group_ptr[g + 1]; ++p) {
+                const int j = P_.group_idx[p];
+                vfma(s, v[j], x[j]);
+                if (row) vcopy(row[j], v[j]);
+            }
+            vcopy(H[P_.m + g], s);
+        }
+    }
+
+    void eval_HJ(const std::vector<Vc>& c, const std::vector<Vc>& x, const std::vector<Vc>& v, std::vector<Vc>& H,
+                 std::vector<Vc>& J) {
+        monomials(x);
+        eval_rows(c, H);
+        for (int k = 0; k < P_.m * n_; ++k) vzero(J[k]);
+        const int* jptr = P_.jac_ptr.data();
+        const int* jt = P_.jac_term.data();
+        const int* jm = P_.jac_mono.data();
+        const double* jf = P_.jac_factor.data();
+        for (int p = 0; p < P_.n_jac_pos; ++p) {
+            Vc s;
+            vzero(s);
+            if (all_unit_)
+                for (int e = jptr[p]; e < jptr[p + 1]; ++e) vfma(s, c[jt[e]], mv_[jm[e]]);
+            else
+                for (int e = jptr[p]; e < jptr[p + 1]; ++e) vfma_scaled(s, jf[e], c[jt[e]], mv_[jm[e]]);
+            vcopy(J[P_.jac_pos[p]], s);
+        }
+        patch_rows(x, v, H, J.data());
+    }
+
+    void eval_H(const std::vector<Vc>& c, const std::vector<Vc>& x, const std::vector<Vc>& v, std::vector<Vc>& H) {
+        monomials(x);
+        eval_rows(c, H);
+        patch_rows(x, v, H, nullptr);
+    }
+
+    // LU with partial pivoting, per lane; ok[l] false for a zero or non-finite pivot
+    void lu_factor(std::vector<Vc>& A, std::vector<int>& piv, std::vector<Vc>& inv, bool* ok) {
+        const int n = n_;
+        for (int l = 0; l < W; ++l) ok[l] = true;
+        for (int k = 0; k < n; ++k) {
+            for (int l = 0; l < W; ++l) {
+                int p = k;
+                double best = norm2(lane(A[k * n + k], l));
+                for (int i = k + 1; i < n; ++i) {
+                    double v = norm2(lane(A[i * n + k], l));
+                    if (v > best) {
+                        best = v;
+                        p = i;
+                    }
+                }
+                if (!(best > 0.0) || !std::isfinite(best)) ok[l] = false;
+                piv[k * W + l] = p;
+                if (p != k)
+                    for (int j = 0; j < n; ++j) {
+                        std::swap(A[k * n + j].re[l], A[p * n + j].re[l]);
+                        std::swap(A[k * n + j].im[l], A[p * n + j].im[l]);
+                    }
+            }
+            vinverse(inv[k], A[k * n + k]);
+            const Vc* rk = &A[k * n];
+            for (int i = k + 1; i < n; ++i) {
+                Vc* ri = &A[i * n];
+                Vc li;
+                vmul(li, ri[k], inv[k]);
+                vcopy(ri[k], li);
+                for (int j = k + 1; j < n; ++j) vfms(ri[j], li, rk[j]);
+            }
+        }
+    }
+
+    void lu_solve(const std::vector<Vc>& LU, const std::vector<int>& piv, const std::vector<Vc>& inv,
+                  std::vector<Vc>& b) {
+        const int n = n_;
+        for (int k = 0; k < n; ++k)
+            for (int l = 0; l < W; ++l) {
+                const int p = piv[k * W + l];
+                if (p != k) {
+                    std::swap(b[k].re[l], b[p].re[l]);
+                    std::swap(b[k].im[l], b[p].im[l]);
+                }
+            }
+        for (int i = 1; i < n; ++i) {
+            const Vc* ri = &LU[i * n];
+            Vc s0 = b[i], s1;
+            vzero(s1);
+            int j = 0;
+            for (; j + 1 < i; j += 2) {
+                vfms(s0, ri[j], b[j]);
+                vfms(s1, ri[j + 1], b[j + 1]);
+            }
+            if (j < i) vfms(s0, ri[j], b[j]);
+            vadd(b[i], s0, s1);
+        }
+        for (int i = n - 1; i >= 0; --i) {
+            const Vc* ri = &LU[i * n];
+            Vc s0 = b[i], s1;
+            vzero(s1);
+            int j = i + 1;
+            for (; j + 1 < n; j += 2) {
+                vfms(s0, ri[j], b[j]);
+                vfms(s1, ri[j + 1], b[j + 1]);
+            }
+            if (j < n) vfms(s0, ri[j], b[j]);
+            Vc s;
+            vadd(s, s0, s1);
+            vmul(b[i], s, inv[i]);
+        }
+    }
+
+    // per-lane Frobenius norm of A^-1 from its factors
+    void inverse_frobenius(const std::vector<Vc>& LU, const std::vector<int>& piv, const std::vector<Vc>& inv,
+                           double* out) {
+        for (int l = 0; l < W; ++l) out[l] = 0.0;
+        for (int j = 0; j < n_; ++j) {
+            for (int i = 0; i < n_; ++i) vset(work_[i], i == j ? 1.0 : 0.0);
+            lu_solve(LU, piv, inv, work_);
+            for (int i = 0; i < n_; ++i) HC_LANES out[l] += work_[i].re[l] * work_[i].re[l] + work_[i].im[l] * work_[i].im[l];
+        }
+        for (int l = 0; l < W; ++l) out[l] = std::sqrt(out[l]);
+    }
+
+    // Taylor coefficients X[j * L + k] of every lane's path at x (with LUc)
+    void taylor() {
+        monomials(x_);
+        for (int i = 0; i < P_.n_basis; ++i) {
+            vcopy(S_[i * L], mv_[i]);
+            vzero(S_[i * L + 1]);
+        }
+        for (int j = 0; j < n_; ++j) vcopy(X_[j * L], x_[j]);
+        const int* par = P_.parent.data();
+        const int* var = P_.var.data();
+        const int* ep = P_.eq_ptr.data();
+        const int* tm = P_.term_mono.data();
+        for (int k = 1; k < L; ++k) {
+            if (k > 1) series_order(par, var, k, false);
+            for (int q = 0; q < P_.m; ++q) {
+                Vc s0, s1;
+                vzero(s0);
+                vzero(s1);
+                for (int t = ep[q]; t < ep[q + 1]; ++t) {
+                    const Vc* s = &S_[tm[t] * L];
+                    vfma(s0, c0_[t], s[k]);
+                    vfma(s1, c1_[t], s[k - 1]);
+                }
+                Vc r;
+                vadd(r, s0, s1);
+                vneg(rhs_[q], r);
+            }
+            for (int q = P_.m; q < n_; ++q) vzero(rhs_[q]);
+            lu_solve(LUc_, pivc_, invc_, rhs_);
+            for (int j = 0; j < n_; ++j) vcopy(X_[j * L + k], rhs_[j]);
+            if (k + 1 < L) series_order(par, var, k, true);
+        }
+    }
+
+    void series_order(const int* par, const int* var, int k, bool include_last) {
+        vzero(S_[k]);
+        const int l_hi = include_last ? k : k - 1;
+        for (int i = 1; i < P_.n_basis; ++i) {
+            const Vc* sp = &S_[par[i] * L];
+            const Vc* xj = &X_[var[i] * L];
+            Vc s;
+            vzero(s);
+            for (int q = 0; q <= l_hi; ++q) vfma(s, sp[k - q], xj[q]);
+            vcopy(S_[i * L + k], s);
+        }
+    }
+
+    void predict(const double* hh) {
+        for (int j = 0; j < n_; ++j) {
+            const Vc* c = &X_[j * L];
+            Vc& out = xp_[j];
+            HC_LANES {
+                const double h = hh[l];
+                const double c0r = c[0].re[l], c0i = c[0].im[l], c1r = c[1].re[l], c1i = c[1].im[l];
+                const double c2r = c[2].re[l], c2i = c[2].im[l], c3r = c[3].re[l], c3i = c[3].im[l];
+                // Taylor 3 (Horner)
+                double tr = c2r + h * c3r, ti = c2i + h * c3i;
+                tr = c1r + h * tr;
+                ti = c1i + h * ti;
+                const double taylor_r = c0r + h * tr, taylor_i = c0i + h * ti;
+                // Pade (2,1): c0 + c1 h + h^2 c2^2 / (c2 - h c3), used when |2 h c3| < |c2|
+                const double n2 = c2r * c2r + c2i * c2i, n3 = c3r * c3r + c3i * c3i;
+                const double dr = c2r - h * c3r, di = c2i - h * c3i;
+                const double sr = c2r * c2r - c2i * c2i, si = 2.0 * c2r * c2i;
+                const double dd = dr * dr + di * di;
+                const double qr = (sr * dr + si * di) / dd, qi = (si * dr - sr * di) / dd;
+                const double pade_r = c0r + h * c1r + h * h * qr, pade_i = c0i + h * c1i + h * h * qi;
+                const bool use_pade = 4.0 * h * h * n3 < n2;
+                out.re[l] = use_pade ? pade_r : taylor_r;
+                out.im[l] = use_pade ? pade_i : taylor_i;
+            }
+            if (s_.predictor != PADE21)
+                for (int l = 0; l < W; ++l) {
+                    const double h = hh[l];
+                    cx z = lane(c[0], l), z1 = lane(c[1], l), z2 = lane(c[2], l), z3 = lane(c[3], l);
+                    cx r = s_.predictor == TAYLOR3 ? z + h * (z1 + h * (z2 + h * z3))
+                           : s_.predictor == TAYLOR2 ? z + h * (z1 + h * z2)
+                                                     : z + h * z1;
+                    set_lane(out, l, r);
+                }
+        }
+    }
+
+    // ---------------------------------------------------------------- lanes' lives
+    void load(int l, Job* job) {
+        Lane& ln = lanes_[l];
+        ln = Lane{};
+        ln.job = job;
+        if (!job) return;
+        for (int q = 0; q < T_; ++q) {
+            set_lane(ca_[q], l, job->a[q]);
+            set_lane(cd_[q], l, job->delta ? job->delta[q] : cx());
+        }
+        bool finite = true;
+        for (int j = 0; j < n_; ++j) {
+            set_lane(x_[j], l, job->x[j]);
+            finite = finite && is_finite(job->x[j]);
+        }
+        lane_normalize(x_, l);
+        for (int j = 0; j < n_; ++j) set_lane(v_[j], l, conj(lane(x_[j], l)));
+        if (job->x_waypoints) lane_store(x_, l, job->x_waypoints);
+        ln.h = s_.initial_step;
+        ln.t0 = job->waypoints[0];
+        if (!finite) {
+            ln.code = FAILED;
+            finish(l);
+            return;
+        }
+        if (job->track) {
+            ln.phase = INIT;
+            start_segment(l, 0);
+        } else {
+            lane_coefficients(c0_, l, job->a, job->delta, job->waypoints[job->n_segments]);
+            end_of_path(l);
+        }
+    }
+
+    void start_segment(int l, int seg) {
+        Lane& ln = lanes_[l];
+        Job* job = ln.job;
+        const cx* wp = job->waypoints;
+        while (seg < job->n_segments && wp[seg + 1] == wp[seg]) {
+            if (job->x_waypoints) lane_store(x_, l, job->x_waypoints + (seg + 1) * n_);
+            ++seg;
+        }
+        ln.seg = std::min(seg, job->n_segments - 1);
+        if (seg == job->n_segments) {
+            ln.code = REACHED;
+            ln.tau = 1.0;
+            lane_coefficients(c0_, l, job->a, job->delta, wp[job->n_segments]);
+            end_of_path(l);
+            return;
+        }
+        ln.t0 = wp[seg];
+        ln.dt = wp[seg + 1] - wp[seg];
+        ln.tau = 0.0;
+        const double len = abs(ln.dt);
+        if (ln.prev_len > 0.0) ln.h = std::min(s_.max_step, ln.h * ln.prev_len / len);
+        ln.prev_len = len;
+        lane_coefficients(c0_, l, job->a, job->delta, ln.t0);
+        for (int q = 0; q < T_; ++q) set_lane(c1_[q], l, job->delta ? ln.dt * job->delta[q] : cx());
+    }
+
+    void end_of_path(int l) {
+        Lane& ln = lanes_[l];
+        const int it = ln.job->refine_iterations;
+        if (it < 0) {
+            finish(l);
+            return;
+        }
+        ln.iters = 0;
+        ln.phase = it > 0 ? REFINE : QUALITY;
+    }
+
+    void finish(int l) {
+        Lane& ln = lanes_[l];
+        Job* job = ln.job;
+        lane_store(x_, l, job->x);
+        normalize_groups(P_, job->x);
+        if (job->state) {
+            PathState& st = *job->state;
+            st.code = ln.code;
+            st.segment = ln.seg;
+            st.accepted = ln.accepted;
+            st.rejected = ln.rejected;
+            st.tau = ln.tau;
+            st.step = ln.h;
+            st.t = ln.code == REACHED ? job->waypoints[job->n_segments] : ln.t0 + ln.tau * ln.dt;
+        }
+        ln.phase = IDLE;
+        ln.job = nullptr;
+    }
+
+    // one lockstep iteration of every busy lane
+    void iterate() {
+        bool any_track = false, any_quality = false;
+        for (int l = 0; l < W; ++l) {
+            any_track = any_track || lanes_[l].phase == TRACK;
+            any_quality = any_quality || lanes_[l].phase == QUALITY;
+        }
+        if (any_track) taylor();
+        double hh[W];
+        Vc tn;
+        for (int l = 0; l < W; ++l) {
+            Lane& ln = lanes_[l];
+            if (ln.phase == TRACK) {
+                ln.last = ln.h >= 1.0 - ln.tau;
+                ln.hh = ln.last ? 1.0 - ln.tau : ln.h;
+                set_lane(tn, l, ln.last ? ln.job->waypoints[ln.seg + 1] : ln.t0 + (ln.tau + ln.hh) * ln.dt);
+            } else {
+                ln.hh = 0.0;
+                set_lane(tn, l, cx());
+            }
+            hh[l] = ln.hh;
+        }
+        if (any_track) {
+            predict(hh);
+            for (int q = 0; q < T_; ++q) vaxpy(ct_[q], tn, cd_[q], ca_[q]);
+        }
+        for (int l = 0; l < W; ++l) {
+            const Lane& ln = lanes_[l];
+            if (ln.phase == TRACK) continue;
+            for (int j = 0; j < n_; ++j) {
+                xp_[j].re[l] = x_[j].re[l];
+                xp_[j].im[l] = x_[j].im[l];
+            }
+            if (ln.phase == QUALITY && ln.job && ln.job->quality)
+                for (int q = 0; q < T_; ++q) set_lane(ct_[q], l, ln.job->quality[q]);
+            else
+                for (int q = 0; q < T_; ++q) {
+                    ct_[q].re[l] = c0_[q].re[l];
+                    ct_[q].im[l] = c0_[q].im[l];
+                }
+        }
+        normalize_all(xp_);
+        for (int j = 0; j < n_; ++j) HC_LANES {
+                vt_[j].re[l] = xp_[j].re[l];
+                vt_[j].im[l] = -xp_[j].im[l];
+            }
+        eval_HJ(ct_, xp_, vt_, H_, LUt_);
+        if (any_quality)
+            for (int l = 0; l < W; ++l) {
+                Lane& ln = lanes_[l];
+                if (ln.phase != QUALITY) continue;
+                double f = 0.0, r = 0.0;
+                for (int k = 0; k < n_ * n_; ++k) f += norm2(lane(LUt_[k], l));
+                for (int k = 0; k < P_.m; ++k) {
+                    const double a = abs(lane(H_[k], l));
+                    if (!(a <= r)) r = a;
+                }
+                ln.fro = std::sqrt(f);
+                ln.residual = r;
+            }
+        bool ok[W];
+        lu_factor(LUt_, pivt_, invt_, ok);
+        for (int j = 0; j < n_; ++j) vneg(d1_[j], H_[j]);
+        lu_solve(LUt_, pivt_, invt_, d1_);
+        double r1[W], r2[W];
+        group_norm_max(d1_, r1);
+        if (any_track) {
+            for (int j = 0; j < n_; ++j) vadd(xq_[j], xp_[j], d1_[j]);
+            eval_H(ct_, xq_, vt_, H_);
+            for (int j = 0; j < n_; ++j) vneg(d2_[j], H_[j]);
+            lu_solve(LUt_, pivt_, invt_, d2_);
+            group_norm_max(d2_, r2);
+        }
+        double ifro[W];
+        if (any_quality) inverse_frobenius(LUt_, pivt_, invt_, ifro);
+        for (int l = 0; l < W; ++l) {
+            switch (lanes_[l].phase) {
+                case TRACK: step_done(l, ok[l], r1[l], r2[l]); break;
+                case INIT: init_done(l, ok[l]); break;
+                case REFINE: refine_done(l, ok[l], r1[l]); break;
+                case QUALITY: quality_done(l, ok[l], ifro[l]); break;
+                default: break;
+            }
+        }
+    }
+
+    void commit_step(int l) {
+        for (int j = 0; j < n_; ++j) set_lane(x_[j], l, lane(xq_[j], l) + lane(d2_[j], l));
+        lane_copy(LUc_, LUt_, l);
+        lane_copy(invc_, invt_, l);
+        for (int k = 0; k < n_; ++k) pivc_[k * W + l] = pivt_[k * W + l];
+        lane_copy(c0_, ct_, l);
+        lane_copy(v_, vt_, l);
+    }
+
+    void step_done(int l, bool lu_ok, double r1, double r2) {
+        Lane& ln = lanes_[l];
+        const Settings& s = s_;
+        const bool ok = lu_ok && std::isfinite(r1) && r1 <= s.max_correction && std::isfinite(r2) &&
+                        (r2 <= s.contraction * r1 || r2 <= s.newton_tol);
+        ++ln.steps;
+        if (ok) {
+            commit_step(l);
+            ln.tau = ln.last ? 1.0 : ln.tau + ln.hh;
+            ++ln.accepted;
+            const double ideal = s.safety * std::pow(s.target_correction / std::max(r1, 1e-300), expo_);
+            if (ln.last)
+                ln.h = std::min(ln.h, ln.hh * ideal);
+            else
+                ln.h = ln.hh * std::min(std::max(ideal, s.min_shrink), s.growth);
+            ln.h = std::min(ln.h, s.max_step);
+            if (ln.tau >= 1.0) {
+                Job* job = ln.job;
+                if (job->x_waypoints) lane_store(x_, l, job->x_waypoints + (ln.seg + 1) * n_);
+                start_segment(l, ln.seg + 1);
+                if (ln.phase != TRACK) return;
+            }
+        } else {
+            ++ln.rejected;
+            const double fac = std::isfinite(r1) ? s.safety * std::pow(s.target_correction / r1, expo_) : s.shrink;
+            ln.h = ln.hh * std::min(std::max(fac, s.min_shrink), s.shrink);
+            if (ln.h < s.min_step) {
+                ln.code = MIN_STEP_SIZE;
+                finish(l);
+                return;
+            }
+        }
+        if (ln.steps >= s.max_steps) {
+            ln.code = MAX_STEPS;
+            finish(l);
+        }
+    }
+
+    void init_done(int l, bool lu_ok) {
+        Lane& ln = lanes_[l];
+        if (!lu_ok) {
+            ln.code = FAILED;
+            finish(l);
+            return;
+        }
+        lane_copy(LUc_, LUt_, l);
+        lane_copy(invc_, invt_, l);
+        for (int k = 0; k < n_; ++k) pivc_[k * W + l] = pivt_[k * W + l];
+        lane_copy(v_, vt_, l);
+        lane_copy(x_, xp_, l);
+        ln.phase = TRACK;
+    }
+
+    void refine_done(int l, bool lu_ok, double r1) {
+        Lane& ln = lanes_[l];
+        if (!lu_ok || !std::isfinite(r1)) {
+            ln.nstep = INFINITY;
+            lane_copy(x_, xp_, l);
+            ln.phase = QUALITY;
+            return;
+        }
+        for (int j = 0; j < n_; ++j) set_lane(x_[j], l, lane(xp_[j], l) + lane(d1_[j], l));
+        ln.nstep = r1;
+        ++ln.iters;
+        if (r1 <= s_.refine_tol || ln.iters >= ln.job->refine_iterations) ln.phase = QUALITY;
+    }
+
+    void quality_done(int l, bool lu_ok, double ifro) {
+        Lane& ln = lanes_[l];
+        Job* job = ln.job;
+        lane_copy(x_, xp_, l);
+        double cond = lu_ok ? ln.fro * ifro : INFINITY;
+        if (!std::isfinite(cond)) cond = INFINITY;
+        if (job->residual) *job->residual = std::isfinite(ln.residual) ? ln.residual : INFINITY;
+        if (job->condition) *job->condition = cond;
+        if (job->newton_step) *job->newton_step = job->refine_iterations > 0 ? ln.nstep : 0.0;
+        finish(l);
+    }
+};
+
+}  // namespace
+
+void run_jobs(const Program& P, const Settings& s, JobSource& jobs) {
+    LaneEngine<4> engine(P, s);
+    engine.run(jobs);
+}
+
+}  // namespace hc
