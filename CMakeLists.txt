@@ -1,7 +1,17 @@
 # The compiled tracking core of homotopy: one nanobind module, homotopy._core_ext,
 # built from homotopy/_core/ by scikit-build-core during `pip install`.
 cmake_minimum_required(VERSION 3.18...3.31)
-project(relori_core LANGUAGES CXX)
+project(relori_core LANGUAGES NONE)
+
+include(CheckLanguage)
+check_language(CXX)
+if(NOT CMAKE_CXX_COMPILER)
+  message(FATAL_ERROR
+    "relori needs a C++17 compiler to build its tracking core (homotopy._core_ext): "
+    "install one (Debian/Ubuntu: apt-get install g++; macOS: xcode-select --install; "
+    "Windows: Visual Studio Build Tools) or point CXX at it, then run pip install again.")
+endif()
+enable_language(CXX)
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -18,6 +28,7 @@ execute_process(
 find_package(nanobind CONFIG REQUIRED)
 
 nanobind_add_module(_core_ext NB_STATIC
+  homotopy/_core/basis.cpp
   homotopy/_core/module.cpp
   homotopy/_core/program.cpp
   homotopy/_core/track.cpp)

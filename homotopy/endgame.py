@@ -89,11 +89,11 @@ def to_chart(X, groups, patches) -> np.ndarray:
     X = np.array(X, dtype=np.complex128, copy=True)
     A = np.asarray(patches)
     lead = (A.shape[0],) + (1,) * (X.ndim - 2)
-    for g, idx in enumerate(groups):
-        idx = list(idx)
-        a = A[:, g, idx].reshape(lead + (len(idx),))
-        s = (X[..., idx] * a).sum(axis=-1, keepdims=True)
-        with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):   # inactive paths' rows
+        for g, idx in enumerate(groups):
+            idx = list(idx)
+            a = A[:, g, idx].reshape(lead + (len(idx),))
+            s = (X[..., idx] * a).sum(axis=-1, keepdims=True)
             X[..., idx] /= s
     return X
 
@@ -131,6 +131,11 @@ def cauchy_endgame(homotopy, x, active, options: EndgameOptions = EndgameOptions
     -------
     EndgameResult
     """
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):   # inactive paths' rows
+        return _cauchy(homotopy, x, active, options, tracker_options, threads)
+
+
+def _cauchy(homotopy, x, active, options, tracker_options, threads):
     o = options
     N, P, n = x.shape
     groups = homotopy.groups

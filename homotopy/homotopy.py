@@ -315,8 +315,8 @@ def homotopy_structure(target: PolynomialSystem, start: PolynomialSystem = None)
     iF, iG = inverse[:tF], inverse[tF:]
     s = HomotopyStructure(program=program, exponents=uniq[:, 1:], equation=uniq[:, 0], groups=groups,
                           group_of=group_of, target_index=iF, start_index=iG,
-                          target_unique=len(np.unique(iF)) == len(iF),
-                          start_unique=len(np.unique(iG)) == len(iG))
+                          target_unique=bool(np.bincount(iF).max(initial=0) <= 1),
+                          start_unique=bool(np.bincount(iG).max(initial=0) <= 1))
     if len(_STRUCTURES) > 128:
         _STRUCTURES.clear()
     _STRUCTURES[key] = s
@@ -398,8 +398,10 @@ class StraightLineHomotopy:
         N = max(a.shape[0], b.shape[0], np.size(gamma))
         self.a = np.ascontiguousarray(a)
         self.b = np.ascontiguousarray(b)
-        self.gamma = np.broadcast_to(np.asarray(gamma, dtype=np.complex128), (N,)).copy()
-        self.delta = np.ascontiguousarray(self.gamma[:, None] * self.b - self.a)
+        self.gamma = np.full(N, gamma, dtype=np.complex128) if np.ndim(gamma) == 0 else \
+            np.broadcast_to(np.asarray(gamma, dtype=np.complex128), (N,)).copy()
+        g = self.gamma[:, None] if np.ndim(gamma) else complex(gamma)
+        self.delta = np.ascontiguousarray(g * self.b - self.a)
         if patches is not None:
             A = np.asarray(patches, dtype=np.complex128)
             A = A[None] if A.ndim == 2 else A
@@ -408,9 +410,15 @@ class StraightLineHomotopy:
             self.patches = np.ascontiguousarray(A)
         else:
             self.patches = None
-        self.equation_scale = (np.ones((N, self.n_equations)) if equation_scale is None
-                               else np.broadcast_to(equation_scale, (N, self.n_equations)))
+        self._equation_scale = equation_scale
         self.n_instances = N
+
+    @property
+    def equation_scale(self) -> np.ndarray:
+        """Per instance and equation, the factor each target equation was divided by (N, m)."""
+        if self._equation_scale is None:
+            return np.ones((self.n_instances, self.n_equations))
+        return np.broadcast_to(self._equation_scale, (self.n_instances, self.n_equations))
 
     @property
     def groups(self):
@@ -432,7 +440,7 @@ class StraightLineHomotopy:
         h.gamma = self.gamma[instances]
         h.delta = np.ascontiguousarray(pick(self.delta)) if len(self.delta) > 1 else self.delta
         h.patches = None if self.patches is None else np.ascontiguousarray(pick(self.patches))
-        h.equation_scale = self.equation_scale[instances]
+        h._equation_scale = self.equation_scale[instances]
         h.n_instances = len(h.gamma)
         return h
 

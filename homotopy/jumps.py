@@ -21,6 +21,8 @@ distinct; this one resolves down to rounding level.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from .tracker import coincidences
@@ -65,6 +67,7 @@ def projective_distance(X, Y, groups) -> np.ndarray:
     return out
 
 
+@lru_cache(maxsize=256)
 def _group_of(groups, n):
     g = np.zeros(n, dtype=np.int64)
     for k, idx in enumerate(groups):
@@ -74,7 +77,8 @@ def _group_of(groups, n):
 
 def duplicate_tolerance(condition, tol):
     """Distance below which two endpoints coincide: ``tol``, or rounding times the condition number."""
-    return np.maximum(tol, 64.0 * EPS * np.where(np.isfinite(condition), condition, 0.0))
+    with np.errstate(invalid="ignore"):
+        return np.fmax(tol, np.fmin(64.0 * EPS * condition, 1.0))    # NaN-safe: inf/NaN cond -> 1
 
 
 def duplicate_clusters(points, mask, groups, tol=1e-8) -> np.ndarray:
@@ -99,7 +103,7 @@ def duplicate_clusters(points, mask, groups, tol=1e-8) -> np.ndarray:
         the smallest index of a point of the cluster).
     """
     X = np.asarray(points)
-    labels, _ = coincidences(X, _group_of(groups, X.shape[-1]), mask, tol)
+    labels, _ = coincidences(X, _group_of(tuple(tuple(g) for g in groups), X.shape[-1]), mask, tol)
     return labels
 
 
@@ -116,6 +120,8 @@ def find_jumps(points, nonsingular, groups, tol=1e-8):
     """
     labels = duplicate_clusters(points, nonsingular, groups, tol)
     involved = labels >= 0
+    if not involved.any():
+        return involved, np.zeros(len(labels), dtype=np.int64)
     P = labels.shape[1]
     n_clusters = (labels == np.arange(P)[None, :]).sum(axis=1)
     return involved, involved.sum(axis=1) - n_clusters

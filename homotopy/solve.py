@@ -93,8 +93,10 @@ class SolverOptions:
         Rounds of re-tracking with a fresh gamma after the tight re-track.
         Default 2.
     refine_iterations : int
-        Newton iterations at ``t = 0``. Default 3 (fewer when a correction
-        reaches rounding level).
+        Largest number of Newton iterations at ``t = 0``. Default 6: the
+        refinement stops as soon as a correction is at rounding level (1e-13)
+        or no longer shrinks quadratically (by less than 4x), usually after
+        2-4 iterations from a tracked endpoint.
     singular_residual_tol : float
         Largest scaled residual of a singular endpoint (the endgame limit is
         less accurate than a Newton-refined root); a converged endgame limit
@@ -116,7 +118,7 @@ class SolverOptions:
     residual_tol: float = 1e-9
     duplicate_tol: float = 1e-8
     max_repair_rounds: int = 2
-    refine_iterations: int = 3
+    refine_iterations: int = 6
     infinity_valuation: float = 0.1
     singular_residual_tol: float = 1e-6
     threads: int = None
@@ -143,9 +145,13 @@ def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None):
                          threads=th)
     reached = st.code == TrackCode.REACHED
     reached1 = active & (reached | (st.segment >= 1))        # made it to t_e
-    x_te = st.x_waypoints[:, :, 1]
     x, res, cond = st.x, st.residual, st.condition
     good = reached & _nonsingular(res, cond, st.newton_step, opts)
+    if good.all():      # every path ended at a non-singular root: nothing more to decide
+        return dict(x=x, status=np.full((N, P), _SUCCESS, dtype=np.int64), residual=res, condition=cond,
+                    winding=np.ones((N, P), dtype=np.int64), accepted=st.accepted.astype(np.int64),
+                    rejected=st.rejected.astype(np.int64))
+    x_te = st.x_waypoints[:, :, 1]
     status = np.full((N, P), _FAILED, dtype=np.int64)
     status[good] = _SUCCESS
     winding = good.astype(np.int64)
@@ -235,11 +241,12 @@ def _jumps(out, groups, options, symmetry):
     succ = out["status"] == _SUCCESS
     X, cond = out["x"], out["condition"]
     P = X.shape[1]
+    tol = duplicate_tolerance(cond, options.duplicate_tol)
     if symmetry is not None:
         X = np.concatenate([X, symmetry(X)], axis=1)
         succ = np.concatenate([succ, succ], axis=1)
-        cond = np.concatenate([cond, cond], axis=1)
-    involved, nj = find_jumps(X, succ, groups, duplicate_tolerance(cond, options.duplicate_tol))
+        tol = np.concatenate([tol, tol], axis=1)
+    involved, nj = find_jumps(X, succ, groups, tol)
     if symmetry is not None:
         involved = involved[:, :P] | involved[:, P:]
         nj = (nj + 1) // 2      # every coincidence is seen twice, once per image
@@ -257,8 +264,8 @@ def solve_homotopy(h: StraightLineHomotopy, X0, *, options: SolverOptions = Solv
     X0 : ndarray (P, n) or (N, P, n)
         Start roots in working coordinates (any scaling per group).
     options : SolverOptions
-    rng : numpy.random.Generator, optional
-        For fresh gammas when repairing jumps.
+    rng : numpy.random.Generator, int, SeedSequence or None
+        For fresh gammas when repairing jumps (made into a generator only then).
     infinity : callable, optional
         ``infinity(x) -> (N, P)`` measure; endpoints below
         ``options.at_infinity_tol`` are at infinity.
@@ -280,13 +287,12 @@ def solve_homotopy(h: StraightLineHomotopy, X0, *, options: SolverOptions = Solv
     first_pass_distinct (distinct non-singular endpoints before any
     re-tracking).
     """
-    rng = as_generator(rng)
     X0 = np.asarray(X0, dtype=np.complex128)
     N = h.n_instances
     if X0.ndim == 2:
         X0 = X0[None]
-    if X0.shape[0] == 1 and N > 1:
-        X0 = np.broadcast_to(X0, (N,) + X0.shape[1:])
+    if X0.shape[0] != N:
+        X0 = np.repeat(X0, N, axis=0)
     X0 = np.ascontiguousarray(X0)
     P = X0.shape[1]
     groups = h.groups
@@ -295,12 +301,18 @@ def solve_homotopy(h: StraightLineHomotopy, X0, *, options: SolverOptions = Solv
     pick = (lambda inst: Q if Q is None or len(Q) == 1 else Q[inst])
     out = _pipeline(h, X0, active, options.tracker, options.endgame, options, infinity, Q)
     out["retracked"] = np.zeros((N, P), dtype=bool)
-    out["start"] = X0.copy()
+    out["start"] = X0
     gamma = h.gamma.copy()
-    _absorb_into_singular(out, groups, options.duplicate_tol)
+    all_success = not (out["status"] != _SUCCESS).any()
+    if not all_success:
+        _absorb_into_singular(out, groups, options.duplicate_tol)
     involved, nj = _jumps(out, groups, options, symmetry)
-    detected = nj.copy()
-    out["first_pass_distinct"] = (out["status"] == _SUCCESS).sum(axis=1) - nj
+    detected = nj
+    out["first_pass_distinct"] = (P - nj if all_success else (out["status"] == _SUCCESS).sum(axis=1) - nj)
+    if all_success and not involved.any():      # the common case: done
+        out["jumps_detected"] = out["jumps_repaired"] = np.zeros(N, dtype=np.int64)
+        out["gamma"] = gamma
+        return out
     # 1. re-track jump clusters and failed paths from their start points, tightly
     redo = involved | _unfinished(out["status"])
     if redo.any():
@@ -316,6 +328,7 @@ def solve_homotopy(h: StraightLineHomotopy, X0, *, options: SolverOptions = Solv
         bad = involved | _unfinished(out["status"])
         if not bad.any():
             break
+        rng = as_generator(rng)          # drawn only when needed (entropy for seed=None is slow)
         inst = np.nonzero(bad.any(axis=1))[0]
         hs = h.select(inst).with_gamma(np.array([random_gamma(rng) for _ in inst]))
         allp = np.ones((len(inst), P), dtype=bool)

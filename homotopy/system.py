@@ -26,7 +26,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Sequence
 
-import mpmath
 import numpy as np
 
 __all__ = ["VariableGroup", "PolynomialSystem"]
@@ -283,6 +282,7 @@ class PolynomialSystem:
         The caller sets the precision locally, e.g. ``with mpmath.workdps(50):``.
         Coefficients are taken exactly from their double-precision values.
         """
+        import mpmath
         x = [mpmath.mpc(v) for v in x]
         if len(x) != self.n_variables:
             raise ValueError(f"x must have {self.n_variables} entries, got {len(x)}")
@@ -310,6 +310,7 @@ class PolynomialSystem:
         return F, J
 
     def _coefficients_mp(self, p=None):
+        import mpmath
         c0 = [mpmath.mpc(complex(c)) for c in self.term_coefficients]
         if self.n_parameters == 0:
             return c0

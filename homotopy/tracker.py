@@ -56,7 +56,7 @@ import numpy as np
 from . import _core_ext
 
 __all__ = ["TrackerOptions", "TrackCode", "TrackState", "track", "track_waypoints", "refine",
-           "DEFAULT", "CONSERVATIVE", "FAST", "PREDICTORS", "default_threads"]
+           "aligned_basis", "DEFAULT", "CONSERVATIVE", "FAST", "PREDICTORS", "default_threads"]
 
 PREDICTORS = {"pade": 0, "taylor3": 1, "taylor2": 2, "euler": 3}
 
@@ -135,18 +135,25 @@ class TrackerOptions:
             raise ValueError(f"predictor must be one of {sorted(PREDICTORS)}, got {self.predictor!r}")
 
     def _settings(self) -> "_core_ext.Settings":
-        s = _core_ext.Settings()
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if f.name == "predictor":
-                s.predictor = PREDICTORS[v]
-            elif f.name == "max_contraction":
-                s.contraction = float(v)
-            elif f.name == "max_steps":
-                s.max_steps = int(v)
-            else:
-                setattr(s, f.name, float(v))
+        s = _SETTINGS.get(self)
+        if s is None:
+            s = _core_ext.Settings()
+            for f in fields(self):
+                v = getattr(self, f.name)
+                if f.name == "predictor":
+                    s.predictor = PREDICTORS[v]
+                elif f.name == "max_contraction":
+                    s.contraction = float(v)
+                elif f.name == "max_steps":
+                    s.max_steps = int(v)
+                else:
+                    setattr(s, f.name, float(v))
+            if len(_SETTINGS) < 256:
+                _SETTINGS[self] = s
         return s
+
+
+_SETTINGS: dict = {}    # converted options, per (frozen, hashable) TrackerOptions
 
 
 #: Tuned defaults (see ``studies/tracker_tuning.py``).
@@ -254,10 +261,10 @@ def _c(a):
 def _mask(active, shape):
     if active is None:
         return np.ones(shape, dtype=np.uint8)
-    a = np.asarray(active, dtype=bool)
+    a = np.asarray(active)
     if a.shape != shape:
         raise ValueError(f"active must have shape {shape}, got {a.shape}")
-    return np.ascontiguousarray(a, dtype=np.uint8)
+    return np.ascontiguousarray(a.view(np.uint8) if a.dtype == bool else a.astype(bool).view(np.uint8))
 
 
 def _points(x0, n):
@@ -285,9 +292,10 @@ def track_waypoints(homotopy, x0, waypoints, options: TrackerOptions = DEFAULT, 
     active : ndarray of bool (N, P), optional
         Paths to track; the others keep ``x0`` and code ``TRACKING``.
     refine_iterations : int, optional
-        Newton iterations at the last waypoint for paths that reach it,
-        followed by the quality report (residual, condition, last Newton
-        step); ``0`` gives the quality alone, ``None`` neither.
+        Largest number of Newton iterations at the last waypoint for paths
+        that reach it (stopping early as in :func:`refine`), followed by the
+        quality report (residual, condition, last Newton step); ``0`` gives
+        the quality alone, ``None`` neither.
     quality : ndarray (N or 1, T), optional
         Coefficients at which the quality is measured instead of ``c(t_K)``
         (the same roots written in other equations, e.g. the user's own).
@@ -301,8 +309,10 @@ def track_waypoints(homotopy, x0, waypoints, options: TrackerOptions = DEFAULT, 
     TrackState
     """
     h = homotopy
-    x0 = _points(x0, h.n)
-    N, P, _ = x0.shape
+    x = np.array(x0, dtype=np.complex128, order="C", copy=True)
+    if x.ndim != 3 or x.shape[-1] != h.n:
+        raise ValueError(f"x0 must have shape (N, P, {h.n}), got {x.shape}")
+    N, P, n = x.shape
     if h.n_instances not in (1, N):
         raise ValueError(f"x0: the homotopy has {h.n_instances} instances, x0 has {N}")
     w = _c(waypoints)
@@ -310,15 +320,19 @@ def track_waypoints(homotopy, x0, waypoints, options: TrackerOptions = DEFAULT, 
         w = _c(np.broadcast_to(w, (N, P) + w.shape[-1:]))
     q = None if quality is None else _c(quality)
     it = -1 if refine_iterations is None else int(refine_iterations)
-    r = _core_ext.track(h.program, h.a, h.delta, x0, w, _mask(active, (N, P)), options._settings(), it,
-                        q, bool(keep_waypoints), _threads(threads))
+    xw = np.empty((N, P, w.shape[-1], n) if keep_waypoints else (0,), dtype=np.complex128)
+    ints = np.zeros((N, P, 4), dtype=np.int32)
+    floats = np.zeros((N, P, 7))
+    floats[..., 4:] = np.inf
+    _core_ext.track(h.program, h.a, h.delta, x, w, _mask(active, (N, P)), options._settings(), it, q,
+                    xw, ints, floats, _threads(threads))
     refined = refine_iterations is not None
-    return TrackState(x=r["x"], code=r["code"], segment=r["segment"], tau=r["tau"], t=r["t"],
-                      accepted=r["accepted"], rejected=r["rejected"], step=r["step"],
-                      x_waypoints=r["x_waypoints"] if keep_waypoints else None,
-                      residual=r["residual"] if refined else None,
-                      condition=r["condition"] if refined else None,
-                      newton_step=r["newton_step"] if refined else None)
+    return TrackState(x=x, code=ints[..., 0], segment=ints[..., 1], tau=floats[..., 0],
+                      t=floats[..., 2] + 1j * floats[..., 3], accepted=ints[..., 2], rejected=ints[..., 3],
+                      step=floats[..., 1], x_waypoints=xw if keep_waypoints else None,
+                      residual=floats[..., 4] if refined else None,
+                      condition=floats[..., 5] if refined else None,
+                      newton_step=floats[..., 6] if refined else None)
 
 
 def track(homotopy, x0, t0, t1, options: TrackerOptions = DEFAULT, *, active=None,
@@ -371,8 +385,9 @@ def refine(homotopy, x, t=0.0, *, iterations: int = 3, mask=None, quality=None, 
     x : ndarray (N, P, n)
     t : complex
     iterations : int
-        Newton iterations (a fresh Jacobian each; stops early when a
-        correction is below ``tol``); 0 for the quality alone.
+        Largest number of Newton iterations (a fresh Jacobian each; stops
+        early when a correction is below ``tol`` or shrinks by less than 4x);
+        0 for the quality alone.
     mask : ndarray of bool (N, P), optional
     quality : ndarray (N or 1, T), optional
         Coefficients for the quality report instead of ``c(t)``.
@@ -386,13 +401,16 @@ def refine(homotopy, x, t=0.0, *, iterations: int = 3, mask=None, quality=None, 
         not finite).
     """
     h = homotopy
-    x = _points(x, h.n)
+    x = np.array(x, dtype=np.complex128, order="C", copy=True)
+    if x.ndim != 3 or x.shape[-1] != h.n:
+        raise ValueError(f"x must have shape (N, P, {h.n}), got {x.shape}")
     N, P, _ = x.shape
     c = _c(h.a + complex(t) * h.delta)
     q = None if quality is None else _c(quality)
-    r = _core_ext.refine(h.program, c, x, _mask(mask, (N, P)), int(iterations), q, float(tol),
-                         _threads(threads))
-    return r["x"], r["residual"], r["condition"], r["newton_step"]
+    floats = np.full((N, P, 3), np.inf)
+    _core_ext.refine(h.program, c, x, _mask(mask, (N, P)), int(iterations), q, float(tol), floats,
+                     _threads(threads))
+    return x, floats[..., 0], floats[..., 1], floats[..., 2]
 
 
 def evaluate(homotopy, x, t):
@@ -447,5 +465,57 @@ def coincidences(points, group_of, mask, tol):
     """
     X = _c(points)
     N, P, _ = X.shape
-    tol = np.ascontiguousarray(np.broadcast_to(np.asarray(tol, dtype=np.float64), (N, P)))
-    return _core_ext.coincidences(_group_program(group_of), X, _mask(mask, (N, P)), tol)
+    tol = np.asarray(tol, dtype=np.float64)
+    if tol.shape != (N, P):
+        tol = np.full((N, P), tol)
+    labels = np.empty((N, P), dtype=np.int64)
+    nearest = np.empty((N, P))
+    _core_ext.coincidences(_group_program(group_of), X, _mask(mask, (N, P)), np.ascontiguousarray(tol),
+                           labels, nearest)
+    return labels, nearest
+
+
+def aligned_basis(vectors, reference):
+    """Orthonormal bases of spans, rotated as close as possible to a reference basis.
+
+    For a family whose equations may be replaced by any basis of their span
+    (the roots do not change), a parameter homotopy tracks best between
+    orthonormal bases that are as close as possible: for each instance, an
+    orthonormal basis ``Q`` of ``span(vectors[i])`` (modified Gram-Schmidt,
+    twice) times the unitary ``W`` minimising ``||Q W - reference||_F``
+    (orthogonal Procrustes: the unitary polar factor of ``Q^H reference``, by
+    the scaled Newton iteration).
+
+    Parameters
+    ----------
+    vectors : array_like (N, k, m)
+        k vectors of length m per instance (real or complex).
+    reference : array_like (m, k)
+        A basis with orthonormal columns.
+
+    Returns
+    -------
+    basis : ndarray of complex (N, m, k)
+        Orthonormal columns spanning the same space as ``vectors[i]``.
+    ok : ndarray of bool (N,)
+        False where the vectors are numerically dependent (relative residual
+        below 1e-14) or the rotation did not converge; ``basis`` is then the
+        unrotated orthonormal basis.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> V = np.array([[[1.0, 1.0, 0.0], [0.0, 1.0, 1.0]]])
+    >>> B0 = np.eye(3)[:, :2]
+    >>> B, ok = aligned_basis(V, B0)
+    >>> bool(ok[0]), bool(np.allclose(B[0].conj().T @ B[0], np.eye(2)))
+    (True, True)
+    """
+    V = _c(vectors)
+    R = _c(reference)
+    if V.ndim != 3 or R.shape != (V.shape[2], V.shape[1]):
+        raise ValueError(f"vectors must be (N, k, m) and reference (m, k), got {V.shape} and {R.shape}")
+    out = np.empty((V.shape[0], V.shape[2], V.shape[1]), dtype=np.complex128)
+    ok = np.empty(V.shape[0], dtype=np.uint8)
+    _core_ext.aligned_basis(V, R, out, ok)
+    return out, ok.astype(bool)

@@ -66,7 +66,6 @@ import numbers
 import time
 
 import numpy as np
-from scipy import stats
 
 from relori import groups
 from relori import quaternion as quat
@@ -686,6 +685,7 @@ def _leave_one_out(rays, best, *, scheme, weights, sigma, sigma_right, options, 
     with np.errstate(divide="ignore", invalid="ignore"):
         F = np.maximum(best.error - err, 0.0) / vf
     F = np.where(np.isfinite(F), F, np.inf)
+    from scipy import stats   # imported when needed: scipy.stats costs ~1 s to import
     p = stats.f.sf(F, 1, dof)
     rot = np.array([quat.angle_between(r.q, best.q) for r in res])
     base = np.array([np.arccos(np.clip(r.b @ best.b, -1.0, 1.0)) for r in res])

@@ -67,6 +67,7 @@ from homotopy.homotopy import StraightLineHomotopy, homotopy_structure, random_g
 from homotopy.jumps import projective_distance
 from homotopy.result import STATUS_CODES, PathStatus, _STATUS_LIST, complex_pairs, format_table
 from homotopy.solve import SolverOptions, as_generator, solve_homotopy
+from homotopy.tracker import aligned_basis
 from homotopy.start import StartSystem, linear_product_start_system, normalize_to_patches, _expand_products
 
 from . import coplanarity, quaternion as quat, solutions as sol
@@ -253,15 +254,34 @@ def _structure():
     return homotopy_structure(f, f)
 
 
+@lru_cache(maxsize=None)
+def _upper_maps():
+    """``(B10 (9, 10), expand (16,), weight (10,))``: the 10 distinct entries of the
+    symmetric ``M(l, r)`` from the 9 products ``l_a r_b`` (Rev (14)), the map back to
+    16 row-major entries (so that ``M`` is exactly symmetric) and the Frobenius weights."""
+    iu = [(u, v) for u in range(4) for v in range(u, 4)]
+    B = _basis_matrices().reshape(9, 4, 4)
+    B10 = np.stack([0.5 * (B[:, u, v] + B[:, v, u]) for u, v in iu], axis=1)
+    pos = {uv: k for k, uv in enumerate(iu)}
+    expand = np.array([pos[(min(u, v), max(u, v))] for u in range(4) for v in range(4)])
+    weight = np.array([1.0 if u == v else 2.0 for u, v in iu])
+    return B10, expand, weight
+
+
 def _normalized_equations(p):
-    """Coefficients (N, 84) of ``M_i / ||M_i||_F`` and ``q . d / 2`` (the quality equations)."""
-    f = five_point_system()
-    c = f.coefficients(p).real
-    c = c.reshape(len(p), -1)
-    c5 = c[:, :80].reshape(-1, 5, 4, 4)
-    c5 = 0.5 * (c5 + np.swapaxes(c5, 2, 3))          # symmetric exactly, as M_i is (Rev (13))
-    c5 = c5.reshape(-1, 5, 16) / np.linalg.norm(c5.reshape(-1, 5, 16), axis=2, keepdims=True)
-    return np.concatenate([c5.reshape(-1, 80), np.full((len(p), 4), 0.5)], axis=1)
+    """Coefficients (N, 84) of ``M_i / ||M_i||_F`` and ``q . d / 2`` (the quality equations).
+
+    ``p`` holds the products ``l_i r_i^T`` (N, 45); ``M_i`` is symmetric (Rev (13)),
+    exactly so here.
+    """
+    B10, expand, weight = _upper_maps()
+    N = len(p)
+    M10 = np.asarray(p, dtype=np.float64).reshape(N, 5, 9) @ B10            # (N, 5, 10)
+    M10 = M10 / np.sqrt((M10 * M10) @ weight)[..., None]
+    out = np.empty((N, 84))
+    out[:, :80] = M10[..., expand].reshape(N, 80)
+    out[:, 80:] = 0.5
+    return out
 
 
 def _linear_product_setup(coefficients, rng) -> _Setup:
@@ -337,18 +357,28 @@ def _aligned_basis(M, B0):
     Returns
     -------
     ndarray (N, 16, 5) complex: ``Q W`` with ``Q`` an orthonormal basis of the
-    span (QR) and ``W`` the unitary matrix minimising ``||Q W - B0||_F``
-    (``W = U V^H`` from the SVD ``Q^H B0 = U S V^H``).
+    span and ``W`` the unitary matrix minimising ``||Q W - B0||_F``
+    (:func:`homotopy.tracker.aligned_basis`).  Where the five matrices are
+    numerically dependent the basis is whatever Gram-Schmidt made of them;
+    the quality of every endpoint is judged on the matrices themselves, so
+    such an instance is reported as degenerate, not solved.
     """
-    Q, _ = np.linalg.qr(np.swapaxes(M, 1, 2))                 # (N, 16, 5)
-    U, _, Vh = np.linalg.svd(np.swapaxes(Q, 1, 2) @ B0)       # (N, 5, 5)
-    return _symmetrize(Q @ (U @ Vh))
+    return aligned_basis(M, B0)[0]
 
 
 def _symmetrize(B):
     """Make the 4 x 4 matrices held as columns of (..., 16, k) exactly symmetric."""
     S = B.reshape(B.shape[:-2] + (4, 4, B.shape[-1]))
     return (0.5 * (S + np.swapaxes(S, -3, -2))).reshape(B.shape)
+
+
+@lru_cache(maxsize=None)
+def _start_coefficients():
+    B0, _, _ = _start_instance()
+    b = np.empty((1, 84), dtype=np.complex128)
+    b[0, :80] = B0.T.reshape(80)
+    b[0, 80:] = 0.5
+    return b
 
 
 def _parameter_setup(quality) -> _Setup:
@@ -359,10 +389,7 @@ def _parameter_setup(quality) -> _Setup:
     a = np.empty((N, 84), dtype=np.complex128)
     a[:, :80] = np.swapaxes(B, 1, 2).reshape(N, 80)
     a[:, 80:] = 0.5
-    b = np.empty((1, 84), dtype=np.complex128)
-    b[0, :80] = B0.T.reshape(80)
-    b[0, 80:] = 0.5
-    h = StraightLineHomotopy.from_structure(_structure(), a, b, 1.0)
+    h = StraightLineHomotopy.from_structure(_structure(), a, _start_coefficients(), 1.0)
     return _Setup(h, X[rep], True, quality)
 
 
@@ -630,14 +657,6 @@ def _setup(mode, p, rng) -> _Setup:
     return _linear_product_setup(f.coefficients(p), rng)
 
 
-def _bilinear_normalize(v):
-    """Scale rows so that v . v = 1 (bilinear); Hermitian-normalise isotropic ones."""
-    s = np.sqrt(np.einsum("...i,...i->...", v, v))
-    iso = np.abs(s) < 1e-8 * np.linalg.norm(v, axis=-1)
-    s = np.where(iso, np.linalg.norm(v, axis=-1), s)
-    return v / s[..., None]
-
-
 def _check_options(mode, digits, chunk_size, threads):
     if mode not in MODES:
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
@@ -683,19 +702,24 @@ def solve_five_point_batch(left, right=None, *, seed=None, mode: str = "paramete
     t0 = time.perf_counter()
     L, Rr, batched = _as_ray_arrays(left, right)
     _check_options(mode, digits, chunk_size, threads)
-    rng = as_generator(seed)
+    # the parameter mode draws nothing unless a repair needs fresh gammas
+    rng = as_generator(seed) if mode != "parameter" or isinstance(seed, np.random.Generator) else seed
+    if mode == "parameter" and chunk_size < len(L):
+        rng = as_generator(seed)
     if threads is not None:
         options = replace(options, threads=int(threads))
     p = _parameters(L, Rr)
-    outs = []
+    outs, qualities = [], []
     t_setup = 0.0
     for a in range(0, len(L), chunk_size):
         ts = time.perf_counter()
         su = _setup(mode, p[a:a + chunk_size], rng)
+        qualities.append(su.quality)
         t_setup += time.perf_counter() - ts
         outs.append(solve_homotopy(su.homotopy, su.roots[None], options=options, rng=rng,
                                    symmetry=_swap if su.symmetric else None, quality=su.quality))
     out = outs[0] if len(outs) == 1 else {k: np.concatenate([o[k] for o in outs]) for k in outs[0]}
+    quality = None if qualities[0] is None else np.concatenate(qualities)
     if su.symmetric:
         for k in ("x", "start"):
             out[k] = np.concatenate([out[k], _swap(out[k])], axis=1)
@@ -703,8 +727,9 @@ def solve_five_point_batch(left, right=None, *, seed=None, mode: str = "paramete
             out[k] = np.concatenate([out[k], out[k]], axis=1)
     t2 = time.perf_counter()
     seed_rec = seed if not isinstance(seed, np.random.Generator) else None
+    Mn = (quality if quality is not None else _normalized_equations(p))[:, :80]
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):   # failed paths' rows
-        results = _classify(out, L, Rr, p, mode, seed_rec, certify, digits, real_tol)
+        results = _classify(out, L, Rr, Mn, mode, seed_rec, certify, digits, real_tol, p)
     t3 = time.perf_counter()
     n = len(results)
     for r in results:
@@ -782,61 +807,92 @@ def solve_five_point(left, right=None, *, seed=None, mode: str = "parameter", ce
                                   digits=digits, options=options, real_tol=real_tol, threads=threads)
 
 
-def _classify(out, L, Rr, p, mode, seed, certify, digits, real_tol):
+_NAMES = [s.value for s in _STATUS_LIST]
+_SUCC, _SING, _INF = (STATUS_CODES[PathStatus.SUCCESS], STATUS_CODES[PathStatus.SINGULAR],
+                      STATUS_CODES[PathStatus.AT_INFINITY])
+_EPS3 = np.zeros((3, 3, 3))                            # Levi-Civita symbol
+for (_i, _j, _k) in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+    _EPS3[_i, _j, _k], _EPS3[_j, _i, _k] = 1.0, -1.0
+_SKEW = np.ascontiguousarray(_EPS3.transpose(2, 0, 1).reshape(3, 9))   # b @ _SKEW = eps_ijk b_k
+_I3 = np.eye(3)
+
+
+@lru_cache(maxsize=None)
+def _quadratic_forms():
+    """Constant tensors, flattened to (16, 9) and (16, 3): ``R(q)_kl = q_i q_j C[i, j, k, l] / (q.q)``
+    (IJCV (53)) and ``b_k = d_i q_j D[i, j, k] / (q.q)`` (``b = d q*``, Rev (10))."""
+    I4 = np.eye(4)
+    C = np.empty((4, 4, 3, 3))
+    D = np.empty((4, 4, 3))
+    Rq = lambda v: quat.to_matrix(v, normalize=False)
+    for i in range(4):
+        for j in range(4):
+            C[i, j] = 0.5 * (Rq(I4[i] + I4[j]) - Rq(I4[i]) - Rq(I4[j])) if i != j else Rq(I4[i])
+            D[i, j] = quat.multiply(I4[i], quat.conjugate(I4[j]))[1:]
+    return C.reshape(16, 9), D.reshape(16, 3)
+
+
+def _classify(out, L, Rr, Mn, mode, seed, certify, digits, real_tol, p):
     """Classify the endpoints of all instances at once; one FivePointResult each.
 
     Works on (N, P) arrays: the real test, unit/bilinear normalisation, sign
     conventions, positivity (IJCV (2)-(5), both baseline signs), R, b, E and
     twisted-pair partners are computed for every path of every instance with
     vectorised numpy; only the final slicing into result objects loops.
+
+    A point of P^3 x P^3 is real when each group, scaled by the bilinear
+    ``1 / sqrt(v . v)``, has a negligible imaginary part (a real direction
+    times any complex factor becomes real, up to sign, under this scaling);
+    the same scaling gives complex solutions their ``q . q = d . d = 1``.
     """
     status = out["status"]
     N, P = status.shape
-    succ = status == STATUS_CODES[PathStatus.SUCCESS]
-    singular = status == STATUS_CODES[PathStatus.SINGULAR]
-    finite = succ | singular
-    X = out["x"]
+    singular = status == _SING
+    finite = (status == _SUCC) | singular
     cond = out["condition"]
-    q, d = X[..., :4], X[..., 4:]
-    # real test: fix the phase of the largest coordinate of each group
-    qr, dr = q / _pivot(q), d / _pivot(d)
-    imag = np.maximum(np.linalg.norm(qr.imag, axis=-1) / np.linalg.norm(qr, axis=-1),
-                      np.linalg.norm(dr.imag, axis=-1) / np.linalg.norm(dr, axis=-1))
-    is_real = finite & (imag < real_tol * np.maximum(1.0, cond * 1e-8))
-    is_real &= ~singular | (imag < real_tol)
-    re = is_real[..., None]
-    qreal = quat.canonical(qr.real / np.linalg.norm(qr.real, axis=-1, keepdims=True))
-    dreal = dr.real / np.linalg.norm(dr.real, axis=-1, keepdims=True)
-    dreal *= np.sign(np.einsum("...i,...i->...", qreal, qr.real))[..., None]
-    qn = np.where(re, qreal + 0j, _bilinear_normalize(q))
-    dn = np.where(re, dreal + 0j, _bilinear_normalize(d))
-    Ms = np.einsum("niab,abuv->niuv", p.reshape(N, 5, 3, 3), _basis_matrices())
-    Ms = Ms / np.linalg.norm(Ms, axis=(2, 3), keepdims=True)
-    resid = np.abs(np.einsum("npu,niuv,npv->npi", qn, Ms, dn)).max(axis=-1)
-    Rm, bv = sol.rb_from_qd(qn, dn)
-    # positivity: alpha, beta of IJCV (2)-(5) for the real solutions; they are odd in b,
-    # so the better baseline sign is the one with more positive distances
-    Rreal = np.where(re[..., None], Rm.real, np.eye(3))
-    breal = bv.real / np.maximum(np.linalg.norm(bv.real, axis=-1, keepdims=True), 1e-300)
-    lp = np.einsum("npij,nkj->npki", Rreal, L)                   # (N, P, 5, 3)
-    r = Rr[:, None, :, :]
-    c = np.cross(lp, r)
-    c2 = np.einsum("...k,...k->...", c, c)
-    bb = breal[..., None, :]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        alpha = np.einsum("...k,...k->...", np.cross(bb, r), c) / c2
-        beta = np.einsum("...k,...k->...", np.cross(bb, lp), c) / c2
+    Y = out["x"].reshape(N, P, 2, 4)                  # unit norm per group (the tracker's output)
+    s2 = np.einsum("npgi,npgi->npg", Y, Y)            # q.q, d.d
+    iso = np.abs(s2) < 1e-8
+    Yn = Y / np.sqrt(np.where(iso, 1.0, s2))[..., None]
+    i2 = np.einsum("npgi,npgi->npg", Yn.imag, Yn.imag)
+    imag = np.sqrt((i2 * np.abs(s2)).max(axis=-1))   # |Im| / |.| of the bilinear-unit groups
+    is_real = finite & (imag < real_tol * np.maximum(1.0, cond * 1e-8)) & (~singular | (imag < real_tol))
+    # real representatives: unit, q with its first non-negligible component positive (IJCV §9.1)
+    Yr = Yn.real
+    Yr = Yr / np.sqrt(np.einsum("npgi,npgi->npg", Yr, Yr))[..., None]
+    qr = Yr[:, :, 0]
+    first = np.argmax(np.abs(qr) > 1e-12, axis=-1)
+    Yr = Yr * np.sign(qr[_rows(N, P) + (first,)])[..., None, None]
+    re = is_real[..., None, None]
+    Z = np.where(re, Yr + 0j, Yn)                    # q . q = d . d = 1 (bilinear) for all
+    q, d = Z[:, :, 0], Z[:, :, 1]
+    C, D = _quadratic_forms()
+    Rm = ((q[..., :, None] * q[..., None, :]).reshape(N, P, 16) @ C).reshape(N, P, 3, 3)   # R(q), q.q = 1
+    bv = (d[..., :, None] * q[..., None, :]).reshape(N, P, 16) @ D                          # b = d q*
+    # positivity: the signs of the distances alpha, beta of IJCV (2)-(5) (c = l' x r):
+    # [b r c] = (b.l') |r|^2 - (b.r)(r.l') and [b l' c] = (b.l')(r.l') - (b.r) |l'|^2
+    # for the unit rays l' = R l and r; they are odd in b, so the better baseline sign is
+    # the one with more positive distances (|b| = 1 for real solutions: q, d unit, d.q = 0)
+    Rreal = np.where(re, Rm.real, _I3)
+    breal = bv.real[..., None, :]
+    Lt, Rt = np.swapaxes(L, 1, 2)[:, None], np.swapaxes(Rr, 1, 2)[:, None]     # (N, 1, 3, 5)
+    lp = Rreal @ Lt                                                  # columns R l_a
+    bl = (breal @ lp)[..., 0, :]                                     # b . l'  (N, P, 5)
+    br = (breal @ Rt)[..., 0, :]                                     # b . r
+    rl = (lp * Rt).sum(axis=-2)                                      # r . l'
+    alpha, beta = bl - br * rl, bl * rl - br
     n_plus = (alpha > 0).sum(-1) + (beta > 0).sum(-1)
     n_minus = (alpha < 0).sum(-1) + (beta < 0).sum(-1)
-    flip = is_real & (n_minus > n_plus)
-    sgn = np.where(flip, -1.0, 1.0)[..., None]
-    dn, bv, breal = dn * sgn, bv * sgn, breal * sgn
+    sgn = np.where(is_real & (n_minus > n_plus), -1.0, 1.0)[..., None]
+    d, bv = d * sgn, bv * sgn
     is_pos = is_real & (np.maximum(n_plus, n_minus) == 10)
-    bc = bv / np.sqrt(np.einsum("...i,...i->...", bv, bv))[..., None]
-    bn = np.where(re, breal + 0j, bc)
+    bn = np.where(is_real[..., None], bv.real + 0j, bv)      # b . b = (d . d)(q . q) = 1
     E = _essential(Rm, bn, is_real)
+    resid = np.abs((q[..., :, None] * d[..., None, :]).reshape(N, P, 16)
+                   @ np.swapaxes(Mn.reshape(N, 5, 16), 1, 2)).max(axis=-1)
     # twisted-pair partners: (q, d) -> (d, q), the same point of P^3 x P^3 as the dual (d, -q)
     if mode == "linear_product":
+        X = out["x"]
         Dm = projective_distance(X[:, :, None, :], _swap(X)[:, None, :, :], _GROUPS)   # (N, P, P)
         Dm = np.where(finite[:, None, :], Dm, np.inf)
         jmin = np.argmin(Dm, axis=-1)
@@ -845,27 +901,55 @@ def _classify(out, L, Rr, p, mode, seed, certify, digits, real_tol):
     else:   # the second half of the paths are the swaps of the first
         partner = np.broadcast_to((np.arange(P) + P // 2) % P, (N, P))
         factor = 2
+    n_inf = (status == _INF).sum(axis=1)
+    n_failed = (~finite).sum(axis=1) - n_inf
+    all_finite = finite.all(axis=1)
+    jd, jr, fp = out["jumps_detected"] * factor, out["jumps_repaired"] * factor, out["first_pass_distinct"] * factor
     results = []
     for i in range(N):
-        f = finite[i]
-        idx = np.cumsum(f) - 1                      # path index -> solution index
-        dual = np.where(partner[i][f] >= 0, idx[np.maximum(partner[i][f], 0)], -1)
-        names = [_STATUS_LIST[int(v)].value for v in status[i]]
+        if all_finite[i]:
+            sel = slice(None)
+            dual = partner[i]
+        else:
+            sel = finite[i]
+            idx = np.cumsum(sel) - 1                      # path index -> solution index
+            pf = partner[i][sel]
+            dual = np.where((pf >= 0) & finite[i][np.maximum(pf, 0)], idx[np.maximum(pf, 0)], -1)
         res = FivePointResult(
-            q=qn[i][f], d=dn[i][f], R=Rm[i][f], b=bn[i][f], E=E[i][f], is_real=is_real[i][f],
-            is_positive=is_pos[i][f], is_singular=singular[i][f], dual_index=dual,
-            residual=resid[i][f], condition=cond[i][f], path_status=names, n_paths=P,
-            n_at_infinity=int((status[i] == STATUS_CODES[PathStatus.AT_INFINITY]).sum()),
-            n_failed=int((~f & (status[i] != STATUS_CODES[PathStatus.AT_INFINITY])).sum()),
-            jumps_detected=int(out["jumps_detected"][i]) * factor,
-            jumps_repaired=int(out["jumps_repaired"][i]) * factor,
-            mode=mode, seed=seed, first_pass_distinct=int(out["first_pass_distinct"][i]) * factor)
+            q=q[i][sel], d=d[i][sel], R=Rm[i][sel], b=bn[i][sel], E=E[i][sel], is_real=is_real[i][sel],
+            is_positive=is_pos[i][sel], is_singular=singular[i][sel], dual_index=dual,
+            residual=resid[i][sel], condition=cond[i][sel], path_status=[_NAMES[v] for v in status[i].tolist()],
+            n_paths=P, n_at_infinity=int(n_inf[i]), n_failed=int(n_failed[i]),
+            jumps_detected=int(jd[i]), jumps_repaired=int(jr[i]), mode=mode, seed=seed,
+            first_pass_distinct=int(fp[i]))
         if certify:
-            _certify(res, X[i][f], p[i])
+            _certify(res, out["x"][i][sel], p[i])
         if digits is not None:
-            _polish(res, X[i][f], p[i], digits)
+            _polish(res, out["x"][i][sel], p[i], digits)
         results.append(res)
     return results
+
+
+def _essential(R, b, is_real):
+    """``E = [t]_x R / sqrt(2)``, ``t = -b``, for ``q . q = d . d = 1``.
+
+    Then ``R R^T = I`` and ``b . b = 1`` (bilinear), so ``E : E = 2 t . t / 2 = 1``:
+    unit Frobenius norm for real solutions, ``E : E = 1`` for complex ones.  Real ones
+    get the canonical sign of :func:`relori.solutions.normalize_essential` (the first
+    entry of at least half the largest magnitude is positive).
+    """
+    N, P = is_real.shape
+    E = ((b @ _SKEW).reshape(R.shape) @ R).reshape(N, P, 9) * np.sqrt(0.5)   # [-b]_x = eps_ijk b_k
+    mag = np.abs(E.real)
+    k = np.argmax(mag >= 0.5 * mag.max(axis=-1, keepdims=True), axis=-1)
+    s = np.where(is_real, np.sign(E.real[_rows(N, P) + (k,)]), 1.0)
+    return np.where(is_real[..., None], E.real * s[..., None] + 0j, E).reshape(R.shape)
+
+
+@lru_cache(maxsize=64)
+def _rows(N, P):
+    """Index arrays selecting one entry per (instance, path) (fancy indexing, cached)."""
+    return (np.arange(N)[:, None], np.arange(P)[None, :])
 
 
 @lru_cache(maxsize=None)
@@ -877,29 +961,6 @@ def _basis_matrices() -> np.ndarray:
         for b in range(3):
             B[a, b] = coplanarity.bilinear_matrices(RayPairs(E3[a][None], E3[b][None]))[0]
     return B
-
-
-def _pivot(v):
-    """The largest-magnitude coordinate of each row, shape (..., 1)."""
-    k = np.argmax(np.abs(v), axis=-1)
-    return np.take_along_axis(v, k[..., None], axis=-1)
-
-
-def _essential(R, b, is_real):
-    t = -b
-    T = np.zeros(t.shape[:-1] + (3, 3), dtype=np.complex128)
-    T[..., 0, 1], T[..., 0, 2] = -t[..., 2], t[..., 1]
-    T[..., 1, 0], T[..., 1, 2] = t[..., 2], -t[..., 0]
-    T[..., 2, 0], T[..., 2, 1] = -t[..., 1], t[..., 0]
-    E = T @ R
-    out = E.copy()
-    if is_real.any():
-        out[is_real] = sol.normalize_essential(E[is_real].real) + 0j
-    nr = ~is_real
-    if nr.any():
-        s = np.sqrt(np.einsum("kij,kij->k", E[nr], E[nr]))
-        out[nr] = E[nr] / np.where(np.abs(s) > 0, s, 1.0)[:, None, None]
-    return out
 
 
 def _real_patches(X, n_candidates: int = 64):

@@ -100,7 +100,6 @@ import dataclasses
 import numbers
 
 import numpy as np
-from scipy import stats
 
 from relori import groups
 from relori import quaternion as quat
@@ -1057,6 +1056,7 @@ def _result(prob: _Problem, S, P: dict, i: int) -> OrientationResult:
         else:
             wt = _estimated_weights(prob, q[None], b[None], P["mask"][i][None])[0]
             chi2 = float(np.sum(wt * P["e"][i] ** 2))
+        from scipy import stats   # imported when needed: scipy.stats costs ~1 s to import
         cdf = stats.chi2.cdf(chi2, dof)
         pval = float(min(1.0, 2.0 * min(cdf, stats.chi2.sf(chi2, dof))))
         passed = bool(pval >= opts.chi2_level)

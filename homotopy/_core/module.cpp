@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "basis.hpp"
 #include "evaluate.hpp"
 #include "parallel.hpp"
 #include "program.hpp"
@@ -101,20 +102,34 @@ struct SharedJobs final : hc::JobSource {
 void run_parallel(const hc::Program& P, const hc::Settings& s, std::vector<hc::Job>& jobs, int threads) {
     nb::gil_scoped_release release;
     std::atomic<size_t> counter{0};
-    // four lanes per worker: no more workers than there are groups of four paths
-    int workers = std::max(1, std::min<int>(threads, static_cast<int>((jobs.size() + 3) / 4)));
+    const int n_jobs = static_cast<int>(jobs.size());
+    // no more workers than pairs of paths; four lanes per worker when each has many paths,
+    // two otherwise (fewer idle lanes at the end of a small batch; measured in studies/engine_speed.py)
+    const int workers = std::max(1, std::min(threads, (n_jobs + 1) / 2));
+    const int lanes = n_jobs >= 16 * workers ? 4 : 2;
     hc::parallel_for(workers, workers, [&](int, int) {
         SharedJobs src(jobs, counter);
-        hc::run_jobs(P, s, src);
+        hc::run_jobs(P, s, src, lanes);
     });
 }
 
+template <class T>
+using Buf = nb::ndarray<T, nb::c_contig, nb::device::cpu>;
+
+// Per-path integer outputs (code, segment, accepted, rejected) and real outputs
+// (tau, step, Re t, Im t, residual, condition, newton_step), packed so that the
+// caller allocates three arrays in all.
+enum { I_CODE, I_SEGMENT, I_ACCEPTED, I_REJECTED, N_INTS };
+enum { F_TAU, F_STEP, F_T_RE, F_T_IM, F_RESIDUAL, F_CONDITION, F_NEWTON, N_FLOATS };
+
 // Path tracking over instances x paths, with optional refinement and quality at the end.
-nb::dict track(const hc::Program& P, In<cplx> a, In<cplx> delta, In<cplx> x0, In<cplx> waypoints,
-               In<uint8_t> active, const hc::Settings& s, int refine_iterations, nb::object quality,
-               bool keep_waypoints, int threads) {
-    check_points(x0, P, "x0");
-    const size_t N = x0.shape(0), Pn = x0.shape(1), n = P.n;
+// x holds the start points and receives the end points; outputs are written in place.
+void track(const hc::Program& P, In<cplx> a, In<cplx> delta, Buf<cplx> x, In<cplx> waypoints,
+           In<uint8_t> active, const hc::Settings& s, int refine_iterations, nb::object quality,
+           Buf<cplx> x_waypoints, Buf<int32_t> ints, Buf<double> floats, int threads) {
+    require(x.ndim() == 3 && x.shape(2) == static_cast<size_t>(P.n),
+            "x must have shape (N, P, n) with n = " + std::to_string(P.n));
+    const size_t N = x.shape(0), Pn = x.shape(1), n = P.n;
     Coefs A = coefs(a, N, P, "a"), D = coefs(delta, N, P, "delta");
     In<cplx> qarr;
     Coefs Q = optional_coefs(quality, qarr, N, P);
@@ -124,24 +139,21 @@ nb::dict track(const hc::Program& P, In<cplx> a, In<cplx> delta, In<cplx> x0, In
     const size_t K1 = waypoints.shape(waypoints.ndim() - 1);
     require(K1 >= 2, "waypoints: need at least two (one segment)");
     require(active.ndim() == 2 && active.shape(0) == N && active.shape(1) == Pn, "active must have shape (N, P)");
-
-    auto x = new_array<cplx>({N, Pn, n});
-    auto xw = new_array<cplx>(keep_waypoints ? std::vector<size_t>{N, Pn, K1, n} : std::vector<size_t>{0});
-    auto code = new_array<int32_t>({N, Pn}, hc::TRACKING);
-    auto segment = new_array<int32_t>({N, Pn});
-    auto accepted = new_array<int32_t>({N, Pn});
-    auto rejected = new_array<int32_t>({N, Pn});
-    auto tau = new_array<double>({N, Pn});
-    auto step = new_array<double>({N, Pn});
-    auto t = new_array<cplx>({N, Pn});
-    auto residual = new_array<double>({N, Pn}, INFINITY);
-    auto condition = new_array<double>({N, Pn}, INFINITY);
-    auto nstep = new_array<double>({N, Pn}, INFINITY);
-    std::memcpy(x.data(), x0.data(), sizeof(cplx) * N * Pn * n);
+    const bool keep = x_waypoints.size() > 0;
+    require(!keep || (x_waypoints.ndim() == 4 && x_waypoints.shape(0) == N && x_waypoints.shape(1) == Pn &&
+                      x_waypoints.shape(2) == K1 && x_waypoints.shape(3) == n),
+            "x_waypoints must be empty or have shape (N, P, K + 1, n)");
+    require(ints.ndim() == 3 && ints.shape(0) == N && ints.shape(1) == Pn && ints.shape(2) == N_INTS,
+            "ints must have shape (N, P, 4)");
+    require(floats.ndim() == 3 && floats.shape(0) == N && floats.shape(1) == Pn && floats.shape(2) == N_FLOATS,
+            "floats must have shape (N, P, 7)");
 
     std::vector<hc::PathState> states(N * Pn);
     std::vector<hc::Job> jobs;
     const cx* wp = cptr(waypoints);
+    cx* X = reinterpret_cast<cx*>(x.data());
+    cx* XW = keep ? reinterpret_cast<cx*>(x_waypoints.data()) : nullptr;
+    double* F = floats.data();
     for (size_t k = 0; k < N * Pn; ++k) {
         if (!active.data()[k]) continue;
         const size_t i = k / Pn;
@@ -152,62 +164,53 @@ nb::dict track(const hc::Program& P, In<cplx> a, In<cplx> delta, In<cplx> x0, In
         j.waypoints = shared_wp ? wp : wp + k * K1;
         j.n_segments = static_cast<int>(K1 - 1);
         j.refine_iterations = refine_iterations;
-        j.x = cptr(x) + k * n;
-        j.x_waypoints = keep_waypoints ? cptr(xw) + k * K1 * n : nullptr;
+        j.x = X + k * n;
+        j.x_waypoints = keep ? XW + k * K1 * n : nullptr;
         j.state = &states[k];
-        j.residual = residual.data() + k;
-        j.condition = condition.data() + k;
-        j.newton_step = nstep.data() + k;
+        j.residual = F + k * N_FLOATS + F_RESIDUAL;
+        j.condition = F + k * N_FLOATS + F_CONDITION;
+        j.newton_step = F + k * N_FLOATS + F_NEWTON;
         jobs.push_back(j);
     }
     run_parallel(P, s, jobs, threads);
+    int32_t* I = ints.data();
     for (size_t k = 0; k < N * Pn; ++k) {
         if (!active.data()[k]) continue;
         const hc::PathState& st = states[k];
-        code.data()[k] = st.code;
-        segment.data()[k] = st.segment;
-        accepted.data()[k] = st.accepted;
-        rejected.data()[k] = st.rejected;
-        tau.data()[k] = st.tau;
-        step.data()[k] = st.step;
-        reinterpret_cast<cx*>(t.data())[k] = st.t;
+        int32_t* ik = I + k * N_INTS;
+        double* fk = F + k * N_FLOATS;
+        ik[I_CODE] = st.code;
+        ik[I_SEGMENT] = st.segment;
+        ik[I_ACCEPTED] = st.accepted;
+        ik[I_REJECTED] = st.rejected;
+        fk[F_TAU] = st.tau;
+        fk[F_STEP] = st.step;
+        fk[F_T_RE] = st.t.re;
+        fk[F_T_IM] = st.t.im;
     }
-    nb::dict out;
-    out["x"] = x;
-    out["x_waypoints"] = xw;
-    out["code"] = code;
-    out["segment"] = segment;
-    out["accepted"] = accepted;
-    out["rejected"] = rejected;
-    out["tau"] = tau;
-    out["step"] = step;
-    out["t"] = t;
-    out["residual"] = residual;
-    out["condition"] = condition;
-    out["newton_step"] = nstep;
-    return out;
 }
 
-// Newton refinement and quality at fixed coefficients c (N or 1, n_terms).
-nb::dict refine(const hc::Program& P, In<cplx> c, In<cplx> x0, In<uint8_t> mask, int iterations,
-                nb::object quality, double tol, int threads) {
-    check_points(x0, P, "x");
-    const size_t N = x0.shape(0), Pn = x0.shape(1), n = P.n;
+// Newton refinement and quality at fixed coefficients c (N or 1, n_terms); x in place,
+// floats (N, P, 3): residual, condition, last Newton step.
+void refine(const hc::Program& P, In<cplx> c, Buf<cplx> x, In<uint8_t> mask, int iterations,
+            nb::object quality, double tol, Buf<double> floats, int threads) {
+    require(x.ndim() == 3 && x.shape(2) == static_cast<size_t>(P.n),
+            "x must have shape (N, P, n) with n = " + std::to_string(P.n));
+    const size_t N = x.shape(0), Pn = x.shape(1), n = P.n;
     Coefs C = coefs(c, N, P, "c");
     In<cplx> qarr;
     Coefs Q = optional_coefs(quality, qarr, N, P);
     require(mask.ndim() == 2 && mask.shape(0) == N && mask.shape(1) == Pn, "mask must have shape (N, P)");
-    auto x = new_array<cplx>({N, Pn, n});
-    auto residual = new_array<double>({N, Pn}, INFINITY);
-    auto condition = new_array<double>({N, Pn}, INFINITY);
-    auto nstep = new_array<double>({N, Pn}, INFINITY);
-    std::memcpy(x.data(), x0.data(), sizeof(cplx) * N * Pn * n);
+    require(floats.ndim() == 3 && floats.shape(0) == N && floats.shape(1) == Pn && floats.shape(2) == 3,
+            "floats must have shape (N, P, 3)");
+    cx* X = reinterpret_cast<cx*>(x.data());
+    double* F = floats.data();
     const cx zero_t;
     std::vector<hc::Job> jobs;
     for (size_t k = 0; k < N * Pn; ++k) {
         if (!mask.data()[k]) continue;
         bool finite = true;
-        for (size_t j = 0; j < n; ++j) finite = finite && hc::is_finite(cptr(x)[k * n + j]);
+        for (size_t j = 0; j < n; ++j) finite = finite && hc::is_finite(X[k * n + j]);
         if (!finite) continue;
         const size_t i = k / Pn;
         hc::Job j;
@@ -217,21 +220,15 @@ nb::dict refine(const hc::Program& P, In<cplx> c, In<cplx> x0, In<uint8_t> mask,
         j.n_segments = 0;
         j.track = false;
         j.refine_iterations = std::max(iterations, 0);
-        j.x = cptr(x) + k * n;
-        j.residual = residual.data() + k;
-        j.condition = condition.data() + k;
-        j.newton_step = nstep.data() + k;
+        j.x = X + k * n;
+        j.residual = F + k * 3;
+        j.condition = F + k * 3 + 1;
+        j.newton_step = F + k * 3 + 2;
         jobs.push_back(j);
     }
     hc::Settings s;
     s.refine_tol = tol;
     run_parallel(P, s, jobs, threads);
-    nb::dict out;
-    out["x"] = x;
-    out["residual"] = residual;
-    out["condition"] = condition;
-    out["newton_step"] = nstep;
-    return out;
 }
 
 // H, dH/dx and dH/dt at points x (N, P, n) and times t (N, P), with fixed patch
@@ -264,35 +261,54 @@ nb::tuple evaluate(const hc::Program& P, In<cplx> a, In<cplx> delta, In<cplx> x,
     return nb::make_tuple(H, J, Ht);
 }
 
-// Clusters of coinciding points under the rounding-safe projective distance.
-nb::tuple coincidences(const hc::Program& P, In<cplx> x, In<uint8_t> mask, In<double> tol) {
+// Clusters of coinciding points under the rounding-safe projective distance; labels (-1 or the
+// smallest index of a point it coincides with) and the distance to the nearest other point.
+void coincidences(const hc::Program& P, In<cplx> x, In<uint8_t> mask, In<double> tol, Buf<int64_t> labels,
+                  Buf<double> nearest) {
     check_points(x, P, "points");
     const size_t N = x.shape(0), Pn = x.shape(1), n = P.n;
     require(mask.ndim() == 2 && mask.shape(0) == N && mask.shape(1) == Pn, "mask must have shape (N, P)");
     require(tol.ndim() == 2 && tol.shape(0) == N && tol.shape(1) == Pn, "tol must have shape (N, P)");
-    auto labels = new_array<int64_t>({N, Pn}, -1);
-    auto nearest = new_array<double>({N, Pn}, INFINITY);
-    {
-        nb::gil_scoped_release release;
-        const cx* X = cptr(x);
-        for (size_t i = 0; i < N; ++i)
-            for (size_t p = 0; p < Pn; ++p) {
-                const size_t kp = i * Pn + p;
-                if (!mask.data()[kp]) continue;
-                for (size_t q = 0; q < p; ++q) {
-                    const size_t kq = i * Pn + q;
-                    if (!mask.data()[kq]) continue;
-                    double d = hc::projective_distance(P, X + kq * n, X + kp * n);
-                    if (d < nearest.data()[kp]) nearest.data()[kp] = d;
-                    if (d < nearest.data()[kq]) nearest.data()[kq] = d;
-                    if (d < std::max(tol.data()[kp], tol.data()[kq])) {
-                        if (labels.data()[kp] < 0) labels.data()[kp] = static_cast<int64_t>(q);
-                        if (labels.data()[kq] < 0) labels.data()[kq] = static_cast<int64_t>(q);
-                    }
+    require(labels.ndim() == 2 && labels.shape(0) == N && labels.shape(1) == Pn, "labels must have shape (N, P)");
+    require(nearest.ndim() == 2 && nearest.shape(0) == N && nearest.shape(1) == Pn, "nearest must have shape (N, P)");
+    nb::gil_scoped_release release;
+    const cx* X = cptr(x);
+    int64_t* lab = labels.data();
+    double* near = nearest.data();
+    std::fill(lab, lab + N * Pn, -1);
+    std::fill(near, near + N * Pn, INFINITY);
+    for (size_t i = 0; i < N; ++i)
+        for (size_t p = 0; p < Pn; ++p) {
+            const size_t kp = i * Pn + p;
+            if (!mask.data()[kp]) continue;
+            for (size_t q = 0; q < p; ++q) {
+                const size_t kq = i * Pn + q;
+                if (!mask.data()[kq]) continue;
+                double d = hc::projective_distance(P, X + kq * n, X + kp * n);
+                if (d < near[kp]) near[kp] = d;
+                if (d < near[kq]) near[kq] = d;
+                if (d < std::max(tol.data()[kp], tol.data()[kq])) {
+                    if (lab[kp] < 0) lab[kp] = static_cast<int64_t>(q);
+                    if (lab[kq] < 0) lab[kq] = static_cast<int64_t>(q);
                 }
             }
-    }
-    return nb::make_tuple(labels, nearest);
+        }
+}
+
+// Orthonormal bases of the spans of V (N, k, m), rotated onto B0 (m, k); out (N, m, k),
+// ok (N,) whether the vectors were independent and the rotation converged.
+void aligned_basis(In<cplx> V, In<cplx> B0, Buf<cplx> out, Buf<uint8_t> ok) {
+    require(V.ndim() == 3, "vectors must have shape (N, k, m)");
+    const size_t N = V.shape(0), k = V.shape(1), m = V.shape(2);
+    require(k >= 1 && m >= k, "vectors: need 1 <= k <= m");
+    require(B0.ndim() == 2 && B0.shape(0) == m && B0.shape(1) == k, "reference must have shape (m, k)");
+    require(out.ndim() == 3 && out.shape(0) == N && out.shape(1) == m && out.shape(2) == k, "out must have shape (N, m, k)");
+    require(ok.ndim() == 1 && ok.shape(0) == N, "ok must have shape (N,)");
+    nb::gil_scoped_release release;
+    std::vector<cx> work(4 * m * k + 6 * k * k);
+    for (size_t i = 0; i < N; ++i)
+        ok.data()[i] = hc::aligned_basis(cptr(V) + i * k * m, cptr(B0), static_cast<int>(k), static_cast<int>(m),
+                                         reinterpret_cast<cx*>(out.data()) + i * m * k, work.data());
 }
 
 }  // namespace
@@ -330,12 +346,13 @@ NB_MODULE(_core_ext, m) {
         .def_rw("predictor", &hc::Settings::predictor)
         .def_rw("refine_tol", &hc::Settings::refine_tol);
 
-    m.def("track", &track, "program"_a, "a"_a, "delta"_a, "x0"_a, "waypoints"_a, "active"_a, "settings"_a,
-          "refine_iterations"_a, "quality"_a.none(), "keep_waypoints"_a, "threads"_a);
+    m.def("track", &track, "program"_a, "a"_a, "delta"_a, "x"_a, "waypoints"_a, "active"_a, "settings"_a,
+          "refine_iterations"_a, "quality"_a.none(), "x_waypoints"_a, "ints"_a, "floats"_a, "threads"_a);
     m.def("refine", &refine, "program"_a, "c"_a, "x"_a, "mask"_a, "iterations"_a, "quality"_a.none(), "tol"_a,
-          "threads"_a);
+          "floats"_a, "threads"_a);
     m.def("evaluate", &evaluate, "program"_a, "a"_a, "delta"_a, "x"_a, "t"_a, "patches"_a);
-    m.def("coincidences", &coincidences, "program"_a, "points"_a, "mask"_a, "tol"_a);
+    m.def("aligned_basis", &aligned_basis, "vectors"_a, "reference"_a, "out"_a, "ok"_a);
+    m.def("coincidences", &coincidences, "program"_a, "points"_a, "mask"_a, "tol"_a, "labels"_a, "nearest"_a);
     m.attr("TRACKING") = static_cast<int>(hc::TRACKING);
     m.attr("REACHED") = static_cast<int>(hc::REACHED);
     m.attr("MIN_STEP_SIZE") = static_cast<int>(hc::MIN_STEP_SIZE);

@@ -80,7 +80,7 @@ class LaneEngine {
         : P_(P), s_(s), n_(P.n), T_(P.n_terms), expo_(error_exponent(s.predictor)),
           x_(n_), X_(n_ * L), S_(P.n_basis * L), mv_(P.n_basis), ca_(T_), cd_(T_), c0_(T_), ct_(T_), c1_(T_),
           H_(n_), rhs_(n_), xp_(n_), xq_(n_), d1_(n_), d2_(n_), v_(n_), vt_(n_), LUc_(n_ * n_),
-          LUt_(n_ * n_), invc_(n_), invt_(n_), work_(n_), pivc_(n_ * W), pivt_(n_ * W) {
+          LUt_(n_ * n_), invc_(n_), invt_(n_), work_(n_), perm_work_(n_), pivc_(n_ * W), pivt_(n_ * W) {
         // benign data in idle lanes: unit points, zero coefficients
         for (auto* arr : {&x_, &xp_, &xq_, &v_, &vt_})
             for (int j = 0; j < n_; ++j) vset((*arr)[j], 1.0 / std::sqrt(double(n_)));
@@ -123,7 +123,7 @@ class LaneEngine {
     const double expo_;
     bool all_unit_ = false, exhausted_ = false;
     std::vector<Vc> x_, X_, S_, mv_, ca_, cd_, c0_, ct_, c1_, H_, rhs_, xp_, xq_, d1_, d2_, v_, vt_, LUc_, LUt_,
-        invc_, invt_, work_;
+        invc_, invt_, work_, perm_work_;
     std::vector<int> pivc_, pivt_;
     Lane lanes_[W];
 
@@ -263,10 +263,13 @@ class LaneEngine {
         patch_rows(x, v, H, nullptr);
     }
 
-    // LU with partial pivoting, per lane; ok[l] false for a zero or non-finite pivot
-    void lu_factor(std::vector<Vc>& A, std::vector<int>& piv, std::vector<Vc>& inv, bool* ok) {
+    // LU with partial pivoting, per lane; ok[l] false for a zero or non-finite pivot.
+    // perm[i * W + l]: the row of the original matrix that ends up as row i of lane l.
+    void lu_factor(std::vector<Vc>& A, std::vector<int>& perm, std::vector<Vc>& inv, bool* ok) {
         const int n = n_;
         for (int l = 0; l < W; ++l) ok[l] = true;
+        for (int i = 0; i < n; ++i)
+            for (int l = 0; l < W; ++l) perm[i * W + l] = i;
         for (int k = 0; k < n; ++k) {
             for (int l = 0; l < W; ++l) {
                 int p = k;
@@ -279,12 +282,13 @@ class LaneEngine {
                     }
                 }
                 if (!(best > 0.0) || !std::isfinite(best)) ok[l] = false;
-                piv[k * W + l] = p;
-                if (p != k)
+                if (p != k) {
+                    std::swap(perm[k * W + l], perm[p * W + l]);
                     for (int j = 0; j < n; ++j) {
                         std::swap(A[k * n + j].re[l], A[p * n + j].re[l]);
                         std::swap(A[k * n + j].im[l], A[p * n + j].im[l]);
                     }
+                }
             }
             vinverse(inv[k], A[k * n + k]);
             const Vc* rk = &A[k * n];
@@ -298,17 +302,17 @@ class LaneEngine {
         }
     }
 
-    void lu_solve(const std::vector<Vc>& LU, const std::vector<int>& piv, const std::vector<Vc>& inv,
+    // Solve A x = b in place with the factors of lu_factor.
+    void lu_solve(const std::vector<Vc>& LU, const std::vector<int>& perm, const std::vector<Vc>& inv,
                   std::vector<Vc>& b) {
         const int n = n_;
-        for (int k = 0; k < n; ++k)
+        for (int i = 0; i < n; ++i)
             for (int l = 0; l < W; ++l) {
-                const int p = piv[k * W + l];
-                if (p != k) {
-                    std::swap(b[k].re[l], b[p].re[l]);
-                    std::swap(b[k].im[l], b[p].im[l]);
-                }
+                const int p = perm[i * W + l];
+                perm_work_[i].re[l] = b[p].re[l];
+                perm_work_[i].im[l] = b[p].im[l];
             }
+        for (int i = 0; i < n; ++i) vcopy(b[i], perm_work_[i]);
         for (int i = 1; i < n; ++i) {
             const Vc* ri = &LU[i * n];
             Vc s0 = b[i], s1;
@@ -679,9 +683,13 @@ class LaneEngine {
             return;
         }
         for (int j = 0; j < n_; ++j) set_lane(x_[j], l, lane(xp_[j], l) + lane(d1_[j], l));
+        const double prev = ln.nstep;
         ln.nstep = r1;
         ++ln.iters;
-        if (r1 <= s_.refine_tol || ln.iters >= ln.job->refine_iterations) ln.phase = QUALITY;
+        // converged to rounding level, no longer contracting quadratically (the rounding floor,
+        // or a multiple root), or out of iterations
+        if (r1 <= s_.refine_tol || (ln.iters >= 2 && r1 > 0.25 * prev) || ln.iters >= ln.job->refine_iterations)
+            ln.phase = QUALITY;
     }
 
     void quality_done(int l, bool lu_ok, double ifro) {
@@ -699,9 +707,14 @@ class LaneEngine {
 
 }  // namespace
 
-void run_jobs(const Program& P, const Settings& s, JobSource& jobs) {
-    LaneEngine<4> engine(P, s);
-    engine.run(jobs);
+void run_jobs(const Program& P, const Settings& s, JobSource& jobs, int lanes) {
+    if (lanes <= 2) {
+        LaneEngine<2> e(P, s);
+        e.run(jobs);
+    } else {
+        LaneEngine<4> e(P, s);
+        e.run(jobs);
+    }
 }
 
 }  // namespace hc

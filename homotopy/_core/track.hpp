@@ -15,8 +15,9 @@
 //      |d1| ~ h^4 towards target_correction.
 // Norms are the largest 2-norm over the groups of a unit-norm point.
 //
-// At the end of a path: optional Newton iterations with a fresh Jacobian each,
-// then the quality: residual max |H_k| (polynomial rows) and the Frobenius
+// At the end of a path: optional Newton iterations with a fresh Jacobian each, until the
+// correction is at rounding level (refine_tol) or stops contracting quadratically (it
+// shrinks by less than 4x: the rounding floor, or a multiple root), then the quality: residual max |H_k| (polynomial rows) and the Frobenius
 // condition number ||J||_F ||J^-1||_F at the unit-norm point with orthogonal
 // patch rows.
 //
@@ -70,7 +71,7 @@ struct Job {
     const cx* waypoints = nullptr;  // n_segments + 1 values of t
     int n_segments = 1;
     bool track = true;              // false: only refinement and quality at t_end
-    int refine_iterations = -1;     // -1: neither; 0: quality only; k > 0: k Newton steps, then quality
+    int refine_iterations = -1;     // -1: neither; 0: quality only; k > 0: up to k Newton steps, then quality
     cx* x = nullptr;                // in: start point (n); out: last point, unit norm per group
     cx* x_waypoints = nullptr;      // out, optional: the point at every waypoint ((n_segments + 1) * n)
     PathState* state = nullptr;
@@ -85,8 +86,8 @@ struct JobSource {
     virtual ~JobSource() = default;
 };
 
-// Run every job of the source on this thread.
-void run_jobs(const Program& P, const Settings& s, JobSource& jobs);
+// Run every job of the source on this thread, `lanes` (2 or 4) paths in lockstep.
+void run_jobs(const Program& P, const Settings& s, JobSource& jobs, int lanes = 4);
 
 // Rescale every group of x to unit 2-norm.
 void normalize_groups(const Program& P, cx* x);
