@@ -72,6 +72,7 @@ class EndgameResult:
     converged : bool  two successive estimates agreed to ``tol``
     accuracy : relative difference of the last two estimates
     radius : last radius used
+    steps : int  tracker steps (accepted + rejected) spent on the loops and moves
     """
 
     x: np.ndarray
@@ -79,6 +80,7 @@ class EndgameResult:
     converged: np.ndarray
     accuracy: np.ndarray
     radius: np.ndarray
+    steps: np.ndarray = None
 
 
 def to_chart(X, groups, patches) -> np.ndarray:
@@ -148,6 +150,7 @@ def _cauchy(homotopy, x, active, options, tracker_options, threads):
     radius = np.full((N, P), o.start_radius)
     live = np.asarray(active, dtype=bool).copy()
     prev = None
+    steps = np.zeros((N, P), dtype=np.int64)
     r = o.start_radius
     K = o.samples_per_loop
     for rnd in range(o.max_rounds):
@@ -167,6 +170,7 @@ def _cauchy(homotopy, x, active, options, tracker_options, threads):
                 break
             st = track_waypoints(homotopy, np.where(np.isfinite(pos), pos, 0), circle, tracker_options,
                                  active=todo, keep_waypoints=True, threads=threads)
+            steps += st.accepted + st.rejected
             good = st.code == TrackCode.REACHED
             ok &= ~todo | good
             todo &= good
@@ -196,7 +200,9 @@ def _cauchy(homotopy, x, active, options, tracker_options, threads):
         r_new = r * o.ratio
         st = track(homotopy, np.where(np.isfinite(start), start, 0), r, r_new, tracker_options,
                    active=live, threads=threads)
+        steps += st.accepted + st.rejected
         live &= st.code == TrackCode.REACHED
         cur = np.where(live[..., None], to_chart(st.x, groups, A), start)
         r = r_new
-    return EndgameResult(x=est, winding=winding, converged=converged, accuracy=accuracy, radius=radius)
+    return EndgameResult(x=est, winding=winding, converged=converged, accuracy=accuracy, radius=radius,
+                         steps=steps)

@@ -104,6 +104,7 @@ class SolveResult:
     seed : object  the seed given (None if a Generator was given)
     gamma : complex
     jumps_detected, jumps_repaired : int
+    n_steps : int  tracker steps over every pass (first, re-tracking, repair, endgames)
     certification : object or None  (see :mod:`homotopy.certify`)
     timings : dict of seconds
     """
@@ -127,6 +128,7 @@ class SolveResult:
     certification: object = None
     timings: dict = field(default_factory=dict)
     real_tol: float = 1e-8
+    n_steps: int = 0
 
     # ---------------------------------------------------------------- counts
     def _count(self, s: PathStatus) -> int:
@@ -235,7 +237,8 @@ class SolveResult:
                 ("singular", self.n_singular),
                 ("at infinity", self.n_at_infinity),
                 ("failed", self.n_failed),
-                ("jumps detected / repaired", f"{self.jumps_detected} / {self.jumps_repaired}")]
+                ("jumps detected / repaired", f"{self.jumps_detected} / {self.jumps_repaired}"),
+                ("tracker steps, all passes", self.n_steps)]
         for k, v in self.bounds.items():
             rows.append((f"bound ({k.replace('_', ' ')})", v))
         if self.certification is not None:
@@ -258,6 +261,7 @@ class SolveResult:
             "n_singular": self.n_singular, "n_at_infinity": self.n_at_infinity,
             "n_failed": self.n_failed, "bounds": dict(self.bounds),
             "jumps_detected": self.jumps_detected, "jumps_repaired": self.jumps_repaired,
+            "n_steps": self.n_steps,
             "start_system": self.start_system, "seed": self.seed,
             "gamma": [self.gamma.real, self.gamma.imag],
             "status": self.status_names(), "solutions": c(self.solutions_all),

@@ -147,10 +147,11 @@ def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None):
     reached1 = active & (reached | (st.segment >= 1))        # made it to t_e
     x, res, cond = st.x, st.residual, st.condition
     good = reached & _nonsingular(res, cond, st.newton_step, opts)
+    steps = (st.accepted + st.rejected).astype(np.int64)
     if good.all():      # every path ended at a non-singular root: nothing more to decide
         return dict(x=x, status=np.full((N, P), _SUCCESS, dtype=np.int64), residual=res, condition=cond,
                     winding=np.ones((N, P), dtype=np.int64), accepted=st.accepted.astype(np.int64),
-                    rejected=st.rejected.astype(np.int64))
+                    rejected=st.rejected.astype(np.int64), steps=steps)
     x_te = st.x_waypoints[:, :, 1]
     status = np.full((N, P), _FAILED, dtype=np.int64)
     status[good] = _SUCCESS
@@ -159,6 +160,7 @@ def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None):
     eg = reached1 & ~good
     if eg.any():
         E = cauchy_endgame(h, x_te, eg, endgame, tracker, threads=th)
+        steps = steps + E.steps
         ok_e = eg & E.converged
         xe, rese, conde, _ = refine(h, E.x, 0.0, iterations=0, mask=ok_e, quality=quality, threads=th)
         # a winding-1 limit that is non-singular: polish it and call it a success
@@ -200,7 +202,7 @@ def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None):
             x = np.where(diverging[..., None], st.x, x)
         status[inf] = _AT_INFINITY
     return dict(x=x, status=status, residual=res, condition=cond, winding=winding,
-                accepted=st.accepted.astype(np.int64), rejected=st.rejected.astype(np.int64))
+                accepted=st.accepted.astype(np.int64), rejected=st.rejected.astype(np.int64), steps=steps)
 
 
 def _absorb_into_singular(out, groups, tol):
@@ -282,10 +284,11 @@ def solve_homotopy(h: StraightLineHomotopy, X0, *, options: SolverOptions = Solv
     Returns
     -------
     dict of arrays with leading axes (N, P): x (unit norm per group), status,
-    residual, condition, winding, accepted, rejected, retracked, start; and
-    per instance (N,): jumps_detected, jumps_repaired, gamma,
-    first_pass_distinct (distinct non-singular endpoints before any
-    re-tracking).
+    residual, condition, winding, accepted, rejected (steps of the run that
+    gave the path's endpoint), retracked, start; and per instance (N,):
+    jumps_detected, jumps_repaired, gamma, first_pass_distinct (distinct
+    non-singular endpoints before any re-tracking), work (tracker steps over
+    every pass: first pass, re-tracking, fresh-gamma rounds and endgames).
     """
     X0 = np.asarray(X0, dtype=np.complex128)
     N = h.n_instances
@@ -302,6 +305,8 @@ def solve_homotopy(h: StraightLineHomotopy, X0, *, options: SolverOptions = Solv
     out = _pipeline(h, X0, active, options.tracker, options.endgame, options, infinity, Q)
     out["retracked"] = np.zeros((N, P), dtype=bool)
     out["start"] = X0
+    work = out.pop("steps").sum(axis=1)
+    out["work"] = work
     gamma = h.gamma.copy()
     all_success = not (out["status"] != _SUCCESS).any()
     if not all_success:
@@ -319,6 +324,7 @@ def solve_homotopy(h: StraightLineHomotopy, X0, *, options: SolverOptions = Solv
         inst = np.nonzero(redo.any(axis=1))[0]
         sub = _pipeline(h.select(inst), X0[inst], redo[inst], options.retrack, options.endgame,
                         options, infinity, pick(inst))
+        work[inst] += sub.pop("steps").sum(axis=1)
         _merge(out, sub, redo[inst], inst)
         out["retracked"][inst] |= redo[inst]
         _absorb_into_singular(out, groups, options.duplicate_tol)
@@ -333,6 +339,7 @@ def solve_homotopy(h: StraightLineHomotopy, X0, *, options: SolverOptions = Solv
         hs = h.select(inst).with_gamma(np.array([random_gamma(rng) for _ in inst]))
         allp = np.ones((len(inst), P), dtype=bool)
         sub = _pipeline(hs, X0[inst], allp, options.retrack, options.endgame, options, infinity, pick(inst))
+        work[inst] += sub.pop("steps").sum(axis=1)
         _absorb_into_singular(sub, groups, options.duplicate_tol)
         _, nj2 = _jumps(sub, groups, options, symmetry)
         score_old = nj[inst] + _unfinished(out["status"][inst]).sum(axis=1)
@@ -365,7 +372,7 @@ def _result_from(out, i, ws, bounds, kind, seed, timings, certification=None):
                        jumps_detected=int(out["jumps_detected"][i]),
                        jumps_repaired=int(out["jumps_repaired"][i]),
                        certification=certification, timings=timings,
-                       projective_groups=proj)
+                       projective_groups=proj, n_steps=int(out["work"][i]))
 
 
 def system_bounds(system) -> dict:

@@ -488,6 +488,9 @@ class FivePointResult:
     n_paths, n_finite, n_singular, n_at_infinity, n_failed, n_real, n_positive, n_essential
     bounds : dict
     jumps_detected, jumps_repaired : int
+    n_steps : int
+        Tracker steps over every pass (first pass, re-tracking, repair,
+        endgames) and every tracked path: the work the instance took.
     first_pass_distinct : int
         Distinct non-singular solutions after the first tracking pass, before
         any re-tracking.
@@ -524,6 +527,7 @@ class FivePointResult:
     certified_real: np.ndarray = None
     complete: object = None
     first_pass_distinct: int = None
+    n_steps: int = 0
     digits: int = None
     polished: list = None
     bounds: dict = field(default_factory=lambda: {"total_degree": TOTAL_DEGREE_BOUND,
@@ -631,7 +635,7 @@ class FivePointResult:
             "n_at_infinity": self.n_at_infinity, "n_failed": self.n_failed,
             "n_real": self.n_real, "n_positive": self.n_positive, "n_essential": self.n_essential,
             "bounds": dict(self.bounds), "jumps_detected": self.jumps_detected,
-            "jumps_repaired": self.jumps_repaired, "complete": self.complete,
+            "jumps_repaired": self.jumps_repaired, "complete": self.complete, "n_steps": self.n_steps,
             "first_pass_distinct": self.first_pass_distinct,
             "path_status": list(self.path_status),
             "solutions": [
@@ -905,6 +909,7 @@ def _classify(out, L, Rr, Mn, mode, seed, certify, digits, real_tol, p):
     n_failed = (~finite).sum(axis=1) - n_inf
     all_finite = finite.all(axis=1)
     jd, jr, fp = out["jumps_detected"] * factor, out["jumps_repaired"] * factor, out["first_pass_distinct"] * factor
+    work = out["work"]
     results = []
     for i in range(N):
         if all_finite[i]:
@@ -921,7 +926,7 @@ def _classify(out, L, Rr, Mn, mode, seed, certify, digits, real_tol, p):
             residual=resid[i][sel], condition=cond[i][sel], path_status=[_NAMES[v] for v in status[i].tolist()],
             n_paths=P, n_at_infinity=int(n_inf[i]), n_failed=int(n_failed[i]),
             jumps_detected=int(jd[i]), jumps_repaired=int(jr[i]), mode=mode, seed=seed,
-            first_pass_distinct=int(fp[i]))
+            first_pass_distinct=int(fp[i]), n_steps=int(work[i]))
         if certify:
             _certify(res, out["x"][i][sel], p[i])
         if digits is not None:
