@@ -79,10 +79,10 @@ class LaneEngine {
     LaneEngine(const Program& P, const Settings& s)
         : P_(P), s_(s), n_(P.n), T_(P.n_terms), expo_(error_exponent(s.predictor)),
           x_(n_), X_(n_ * L), S_(P.n_basis * L), mv_(P.n_basis), ca_(T_), cd_(T_), c0_(T_), ct_(T_), c1_(T_),
-          H_(n_), rhs_(n_), xp_(n_), xq_(n_), d1_(n_), d2_(n_), v_(n_), vt_(n_), LUc_(n_ * n_),
+          H_(n_), rhs_(n_), xp_(n_), xq_(n_), d1_(n_), d2_(n_), vt_(n_), LUc_(n_ * n_),
           LUt_(n_ * n_), invc_(n_), invt_(n_), work_(n_), perm_work_(n_), pivc_(n_ * W), pivt_(n_ * W) {
         // benign data in idle lanes: unit points, zero coefficients
-        for (auto* arr : {&x_, &xp_, &xq_, &v_, &vt_})
+        for (auto* arr : {&x_, &xp_, &xq_, &vt_})
             for (int j = 0; j < n_; ++j) vset((*arr)[j], 1.0 / std::sqrt(double(n_)));
         for (auto* arr : {&ca_, &cd_, &c0_, &ct_, &c1_})
             for (auto& z : *arr) vzero(z);
@@ -122,7 +122,7 @@ class LaneEngine {
     const int n_, T_;
     const double expo_;
     bool all_unit_ = false, exhausted_ = false;
-    std::vector<Vc> x_, X_, S_, mv_, ca_, cd_, c0_, ct_, c1_, H_, rhs_, xp_, xq_, d1_, d2_, v_, vt_, LUc_, LUt_,
+    std::vector<Vc> x_, X_, S_, mv_, ca_, cd_, c0_, ct_, c1_, H_, rhs_, xp_, xq_, d1_, d2_, vt_, LUc_, LUt_,
         invc_, invt_, work_, perm_work_;
     std::vector<int> pivc_, pivt_;
     Lane lanes_[W];
@@ -452,7 +452,6 @@ class LaneEngine {
             finite = finite && is_finite(job->x[j]);
         }
         lane_normalize(x_, l);
-        for (int j = 0; j < n_; ++j) set_lane(v_[j], l, conj(lane(x_[j], l)));
         if (job->x_waypoints) lane_store(x_, l, job->x_waypoints);
         ln.h = s_.initial_step;
         ln.t0 = job->waypoints[0];
@@ -601,10 +600,27 @@ class LaneEngine {
         }
         double ifro[W];
         if (any_quality) inverse_frobenius(LUt_, pivt_, invt_, ifro);
+        // accepted steps take this iteration's LU, pivots and coefficients; when no lane keeps
+        // its old ones (no rejection), the buffers are swapped whole instead of copied per lane
+        bool accept[W], all_take = true;
+        for (int l = 0; l < W; ++l) {
+            const Lane& ln = lanes_[l];
+            accept[l] = ln.phase == TRACK && ok[l] && std::isfinite(r1[l]) && r1[l] <= s_.max_correction &&
+                        std::isfinite(r2[l]) && (r2[l] <= s_.contraction * r1[l] || r2[l] <= s_.newton_tol);
+            all_take = all_take && !(ln.phase == TRACK && !accept[l]);
+        }
+        if (all_take) {
+            std::swap(LUc_, LUt_);
+            std::swap(invc_, invt_);
+            std::swap(pivc_, pivt_);
+            std::swap(c0_, ct_);
+            if (any_track)
+                for (int j = 0; j < n_; ++j) vadd(x_[j], xq_[j], d2_[j]);
+        }
         for (int l = 0; l < W; ++l) {
             switch (lanes_[l].phase) {
-                case TRACK: step_done(l, ok[l], r1[l], r2[l]); break;
-                case INIT: init_done(l, ok[l]); break;
+                case TRACK: step_done(l, accept[l], r1[l], !all_take); break;
+                case INIT: init_done(l, ok[l], !all_take); break;
                 case REFINE: refine_done(l, ok[l], r1[l]); break;
                 case QUALITY: quality_done(l, ok[l], ifro[l]); break;
                 default: break;
@@ -612,23 +628,23 @@ class LaneEngine {
         }
     }
 
-    void commit_step(int l) {
-        for (int j = 0; j < n_; ++j) set_lane(x_[j], l, lane(xq_[j], l) + lane(d2_[j], l));
+    // this lane takes the iteration's factors and coefficients (when they were not swapped whole)
+    void take_factors(int l) {
         lane_copy(LUc_, LUt_, l);
         lane_copy(invc_, invt_, l);
         for (int k = 0; k < n_; ++k) pivc_[k * W + l] = pivt_[k * W + l];
-        lane_copy(c0_, ct_, l);
-        lane_copy(v_, vt_, l);
     }
 
-    void step_done(int l, bool lu_ok, double r1, double r2) {
+    void step_done(int l, bool ok, double r1, bool copy) {
         Lane& ln = lanes_[l];
         const Settings& s = s_;
-        const bool ok = lu_ok && std::isfinite(r1) && r1 <= s.max_correction && std::isfinite(r2) &&
-                        (r2 <= s.contraction * r1 || r2 <= s.newton_tol);
         ++ln.steps;
         if (ok) {
-            commit_step(l);
+            if (copy) {
+                for (int j = 0; j < n_; ++j) set_lane(x_[j], l, lane(xq_[j], l) + lane(d2_[j], l));
+                take_factors(l);
+                lane_copy(c0_, ct_, l);
+            }
             ln.tau = ln.last ? 1.0 : ln.tau + ln.hh;
             ++ln.accepted;
             const double ideal = s.safety * std::pow(s.target_correction / std::max(r1, 1e-300), expo_);
@@ -659,17 +675,14 @@ class LaneEngine {
         }
     }
 
-    void init_done(int l, bool lu_ok) {
+    void init_done(int l, bool lu_ok, bool copy) {
         Lane& ln = lanes_[l];
         if (!lu_ok) {
             ln.code = FAILED;
             finish(l);
             return;
         }
-        lane_copy(LUc_, LUt_, l);
-        lane_copy(invc_, invt_, l);
-        for (int k = 0; k < n_; ++k) pivc_[k * W + l] = pivt_[k * W + l];
-        lane_copy(v_, vt_, l);
+        if (copy) take_factors(l);     // (c0 and ct agree for this lane: nothing else to take)
         lane_copy(x_, xp_, l);
         ln.phase = TRACK;
     }
