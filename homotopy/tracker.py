@@ -254,21 +254,35 @@ def compile_program(exponents, term_equation, n_equations, group_of):
                              np.ascontiguousarray(group_of, dtype=np.int64))
 
 
-def _c(a):
-    return np.ascontiguousarray(a, dtype=np.complex128)
+def _c(a, name="array"):
+    try:
+        return np.ascontiguousarray(a, dtype=np.complex128)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{name} must be an array of numbers: {e}") from None
 
 
-def _mask(active, shape):
+def _mask(active, shape, name="active"):
     if active is None:
         return np.ones(shape, dtype=np.uint8)
     a = np.asarray(active)
     if a.shape != shape:
-        raise ValueError(f"active must have shape {shape}, got {a.shape}")
+        raise ValueError(f"{name} must have shape {shape}, got {a.shape}")
     return np.ascontiguousarray(a.view(np.uint8) if a.dtype == bool else a.astype(bool).view(np.uint8))
 
 
-def _points(x0, n):
-    x0 = _c(x0)
+def _start_points(x0, n, name="x0"):
+    """A C-contiguous complex copy (the tracker writes into it) of points (N, P, n)."""
+    try:
+        x = np.array(x0, dtype=np.complex128, order="C", copy=True)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{name} must be an array of numbers: {e}") from None
+    if x.ndim != 3 or x.shape[-1] != n:
+        raise ValueError(f"{name} must have shape (N, P, {n}), got {x.shape}")
+    return x
+
+
+def _points(x0, n, name="x0"):
+    x0 = _c(x0, name)
     if x0.ndim != 3 or x0.shape[-1] != n:
         raise ValueError(f"x0 must have shape (N, P, {n}), got {x0.shape}")
     return x0
@@ -309,16 +323,19 @@ def track_waypoints(homotopy, x0, waypoints, options: TrackerOptions = DEFAULT, 
     TrackState
     """
     h = homotopy
-    x = np.array(x0, dtype=np.complex128, order="C", copy=True)
-    if x.ndim != 3 or x.shape[-1] != h.n:
-        raise ValueError(f"x0 must have shape (N, P, {h.n}), got {x.shape}")
+    x = _start_points(x0, h.n)
     N, P, n = x.shape
     if h.n_instances not in (1, N):
         raise ValueError(f"x0: the homotopy has {h.n_instances} instances, x0 has {N}")
-    w = _c(waypoints)
+    w = _c(waypoints, "waypoints")
     if w.ndim != 1 and w.shape[:2] != (N, P):
-        w = _c(np.broadcast_to(w, (N, P) + w.shape[-1:]))
-    q = None if quality is None else _c(quality)
+        try:
+            w = _c(np.broadcast_to(w, (N, P) + w.shape[-1:]))
+        except ValueError:
+            raise ValueError(f"waypoints must have shape (K + 1,) or ({N}, {P}, K + 1), got {w.shape}") from None
+    if w.shape[-1] < 2:
+        raise ValueError(f"waypoints: need at least two values of t (one segment), got {w.shape[-1]}")
+    q = None if quality is None else _c(quality, "quality")
     it = -1 if refine_iterations is None else int(refine_iterations)
     xw = np.empty((N, P, w.shape[-1], n) if keep_waypoints else (0,), dtype=np.complex128)
     ints = np.zeros((N, P, 4), dtype=np.int32)
@@ -401,14 +418,12 @@ def refine(homotopy, x, t=0.0, *, iterations: int = 3, mask=None, quality=None, 
         not finite).
     """
     h = homotopy
-    x = np.array(x, dtype=np.complex128, order="C", copy=True)
-    if x.ndim != 3 or x.shape[-1] != h.n:
-        raise ValueError(f"x must have shape (N, P, {h.n}), got {x.shape}")
+    x = _start_points(x, h.n, "x")
     N, P, _ = x.shape
     c = _c(h.a + complex(t) * h.delta)
-    q = None if quality is None else _c(quality)
+    q = None if quality is None else _c(quality, "quality")
     floats = np.full((N, P, 3), np.inf)
-    _core_ext.refine(h.program, c, x, _mask(mask, (N, P)), int(iterations), q, float(tol), floats,
+    _core_ext.refine(h.program, c, x, _mask(mask, (N, P), "mask"), int(iterations), q, float(tol), floats,
                      _threads(threads))
     return x, floats[..., 0], floats[..., 1], floats[..., 2]
 
@@ -416,7 +431,7 @@ def refine(homotopy, x, t=0.0, *, iterations: int = 3, mask=None, quality=None, 
 def evaluate(homotopy, x, t):
     """``H``, ``dH/dx`` and ``dH/dt`` with the homotopy's fixed patches (see StraightLineHomotopy)."""
     h = homotopy
-    x = _points(x, h.n)
+    x = _points(x, h.n, "x")
     t = _c(np.broadcast_to(np.asarray(t, dtype=np.complex128), x.shape[:2]))
     return _core_ext.evaluate(h.program, h.a, h.delta, x, t, _c(h.patch_vector))
 
@@ -463,14 +478,16 @@ def coincidences(points, group_of, mask, tol):
     nearest : ndarray (N, P)
         Distance to the nearest other point taking part.
     """
-    X = _c(points)
+    X = _c(points, "points")
+    if X.ndim != 3:
+        raise ValueError(f"points must have shape (N, P, n), got {X.shape}")
     N, P, _ = X.shape
     tol = np.asarray(tol, dtype=np.float64)
     if tol.shape != (N, P):
         tol = np.full((N, P), tol)
     labels = np.empty((N, P), dtype=np.int64)
     nearest = np.empty((N, P))
-    _core_ext.coincidences(_group_program(group_of), X, _mask(mask, (N, P)), np.ascontiguousarray(tol),
+    _core_ext.coincidences(_group_program(group_of), X, _mask(mask, (N, P), "mask"), np.ascontiguousarray(tol),
                            labels, nearest)
     return labels, nearest
 
