@@ -560,7 +560,8 @@ def test_tracking_releases_the_gil():
 
 def test_non_numeric_points_are_misuse():
     h, X0, _ = five_point([0])
-    bad = np.empty(X0.shape, dtype=object)
+    bad = X0.astype(object)
+    bad[0, 0, 0] = "one"
     with pytest.raises(ValueError, match="x0"):
         track_waypoints(h, bad, [1.0, 0.0])
     with pytest.raises(ValueError, match="x0"):
