@@ -302,42 +302,43 @@ class LaneEngine {
         }
     }
 
-    // Solve A x = b in place with the factors of lu_factor.
+    // Solve A x = b in place with the factors of lu_factor (the size known at compile time
+    // for the common small systems, so that the loops unroll).
     void lu_solve(const std::vector<Vc>& LU, const std::vector<int>& perm, const std::vector<Vc>& inv,
                   std::vector<Vc>& b) {
-        const int n = n_;
+        switch (n_) {
+            case 2: solve_n<2>(LU.data(), perm.data(), inv.data(), b.data()); break;
+            case 3: solve_n<3>(LU.data(), perm.data(), inv.data(), b.data()); break;
+            case 4: solve_n<4>(LU.data(), perm.data(), inv.data(), b.data()); break;
+            case 5: solve_n<5>(LU.data(), perm.data(), inv.data(), b.data()); break;
+            case 6: solve_n<6>(LU.data(), perm.data(), inv.data(), b.data()); break;
+            case 7: solve_n<7>(LU.data(), perm.data(), inv.data(), b.data()); break;
+            case 8: solve_n<8>(LU.data(), perm.data(), inv.data(), b.data()); break;
+            case 9: solve_n<9>(LU.data(), perm.data(), inv.data(), b.data()); break;
+            case 10: solve_n<10>(LU.data(), perm.data(), inv.data(), b.data()); break;
+            default: solve_n<0>(LU.data(), perm.data(), inv.data(), b.data()); break;
+        }
+    }
+
+    template <int NC>   // NC = n, or 0 for a size known only at run time
+    void solve_n(const Vc* LU, const int* perm, const Vc* inv, Vc* b) {
+        const int n = NC ? NC : n_;
+        Vc* y = perm_work_.data();
         for (int i = 0; i < n; ++i)
             for (int l = 0; l < W; ++l) {
                 const int p = perm[i * W + l];
-                perm_work_[i].re[l] = b[p].re[l];
-                perm_work_[i].im[l] = b[p].im[l];
+                y[i].re[l] = b[p].re[l];
+                y[i].im[l] = b[p].im[l];
             }
-        for (int i = 0; i < n; ++i) vcopy(b[i], perm_work_[i]);
         for (int i = 1; i < n; ++i) {
-            const Vc* ri = &LU[i * n];
-            Vc s0 = b[i], s1;
-            vzero(s1);
-            int j = 0;
-            for (; j + 1 < i; j += 2) {
-                vfms(s0, ri[j], b[j]);
-                vfms(s1, ri[j + 1], b[j + 1]);
-            }
-            if (j < i) vfms(s0, ri[j], b[j]);
-            vadd(b[i], s0, s1);
+            const Vc* ri = LU + i * n;
+            for (int j = 0; j < i; ++j) vfms(y[i], ri[j], y[j]);
         }
         for (int i = n - 1; i >= 0; --i) {
-            const Vc* ri = &LU[i * n];
-            Vc s0 = b[i], s1;
-            vzero(s1);
-            int j = i + 1;
-            for (; j + 1 < n; j += 2) {
-                vfms(s0, ri[j], b[j]);
-                vfms(s1, ri[j + 1], b[j + 1]);
-            }
-            if (j < n) vfms(s0, ri[j], b[j]);
-            Vc s;
-            vadd(s, s0, s1);
-            vmul(b[i], s, inv[i]);
+            const Vc* ri = LU + i * n;
+            for (int j = i + 1; j < n; ++j) vfms(y[i], ri[j], y[j]);
+            vmul(b[i], y[i], inv[i]);
+            vcopy(y[i], b[i]);
         }
     }
 
