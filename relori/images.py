@@ -422,7 +422,8 @@ def disparity_correspondences(disparity, K_left, K_right=None, *, n=None, rng=No
      [ 0.   0. ]
      [-3.   1. ]
      [-1.5  1. ]]
-    >>> bool(np.max(np.abs(triple_products(c.rays, [1.0, 0, 0, 0], [1.0, 0, 0]))) < 1e-15)
+    >>> t = triple_products(c.rays, [1.0, 0, 0, 0], [1.0, 0, 0])   # coplanar up to rounding
+    >>> bool(np.max(np.abs(t)) <= 8 * np.finfo(float).eps)
     True
     """
     D = _validate_disparity(disparity)

@@ -1142,7 +1142,9 @@ def best_baseline(rays, q, weights=None) -> BaselineFit:
     >>> from relori.rays import synthetic_scene
     >>> s = synthetic_scene(8, rng=3)
     >>> fit = best_baseline(s.rays, s.q)
-    >>> bool(np.allclose(fit.b, s.b)), bool(fit.error < 1e-20)
+    >>> # noise-free: the smallest eigenvalue of C is zero up to rounding, a few eps of
+    >>> # trace C = sum |c_i|^2 <= n
+    >>> bool(np.allclose(fit.b, s.b)), bool(fit.error <= 16 * np.finfo(float).eps * s.n)
     (True, True)
     """
     rays = _as_rays(rays)
@@ -1306,7 +1308,8 @@ def refine(rays, q, b=None, *, d=None, scheme: str = "rev", weights="ijcv", sigm
     >>> res.chi2_dof, res.chi2_passed
     (25, True)
     >>> res_ijcv = refine(s.rays, res.q, res.b, scheme="ijcv", sigma=0.5 / 800)
-    >>> bool(quat.angle_between(res.q, res_ijcv.q) < 1e-9)
+    >>> # the same minimum, to the precision that ftol = 1e-12 asks for (~1e-6 std)
+    >>> bool(quat.angle_between(res.q, res_ijcv.q) < 1e-5 * np.max(res.std))
     True
     """
     q_arr = quat._as_array(q, "q", 4, allow_complex=False)
@@ -1538,7 +1541,9 @@ def global_search(rays, starts="icosahedral", *, baselines=None, scheme: str = "
     >>> from relori.rays import synthetic_scene
     >>> s = synthetic_scene(5, rng=3)
     >>> res = global_search(s.rays, "icosahedral", weights="unit")
-    >>> bool(res.best.error < 1e-20), bool(quat.angle_between(res.best.q, s.q) < 1e-8)
+    >>> # five pairs: an exact solution, each e_i at rounding level (<= exact_rms ~ 45 eps)
+    >>> exact = res.best.error <= s.n * (64 * np.finfo(float).eps) ** 2
+    >>> bool(exact), bool(quat.angle_between(res.best.q, s.q) < 1e-8)
     (True, True)
     """
     seed = int(rng) if isinstance(rng, numbers.Integral) and not isinstance(rng, bool) else None

@@ -19,6 +19,16 @@ settings.load_profile("relori")
 
 SCENE_SEEDS = (0, 1, 2, 3)
 
+# Floating-point tolerances.  A bound in a test is a multiple of EPS times the size of
+# the terms that were rounded (|q| |d|, |b|, the condition number, ...) and, for a sum
+# of squares, EPS**2 times the squared sizes; the factor and the scale are stated where
+# the bound is used.  Never a value that one machine happened to print: another BLAS,
+# FMA or SIMD path rounds differently, within the same bounds.
+EPS = np.finfo(float).eps  # 2**-52: the spacing of doubles at 1 (twice the unit roundoff)
+# Below the smallest normal double rounding errors are absolute (gradual underflow), so
+# bounds for inputs of any magnitude (hypothesis draws subnormals) add TINY.
+TINY = np.finfo(float).tiny
+
 
 @pytest.fixture(params=SCENE_SEEDS, ids=lambda s: f"scene{s}")
 def scene(request):

@@ -9,6 +9,7 @@ from hypothesis import given, settings, strategies as st
 
 from homotopy import PolynomialSystem
 from homotopy.polish import PolishResult, Refinement, polish, refine
+from tests.conftest import EPS
 
 
 # ----------------------------------------------------------------------------- systems
@@ -24,6 +25,23 @@ def circle_hyperbola():
 
 
 CH_ROOTS = np.array([[1, 2], [2, 1], [-1, -2], [-2, -1]], dtype=complex)
+
+
+def term_scale(f, x, patches=None):
+    """max_k sum_t |c_t| |x^e_t| over the equations of G = [F; A x - 1] at x: the size of the
+    terms whose rounding makes up a double-precision residual (a few EPS of it)."""
+    ax = np.abs(np.asarray(x))
+    terms = np.abs(f.term_coefficients) * np.prod(ax[..., None, :] ** f.term_exponents, axis=-1)
+    S = [terms[..., f.term_equation == k].sum(axis=-1) for k in range(f.n_equations)]
+    if patches is not None:
+        S += list(np.moveaxis(ax @ np.abs(patches).T + 1, -1, 0))
+    return np.max(S, axis=0)
+
+
+def newton_tol(r):
+    """Rounding bound of a double-precision Newton fixed point: a few EPS cond |x| (the
+    forward error of a residual at rounding level), per point."""
+    return 8 * EPS * r.condition * np.abs(r.x).max(axis=-1)
 
 
 def structured_bilinear(seed=0):
@@ -83,8 +101,10 @@ def test_refine_converges_and_reports_condition():
     x0 = CH_ROOTS + 1e-4 * rng.standard_normal(CH_ROOTS.shape)
     r = refine(f, x0)
     assert isinstance(r, Refinement)
-    assert np.abs(r.x - CH_ROOTS).max() < 1e-14
-    assert (r.residual < 1e-14).all()
+    # at rounding level (from 1e-4 away: 1e-8, then rounding); after a single step the
+    # error is still ~1e4 times this bound
+    assert (np.abs(r.x - CH_ROOTS).max(axis=1) <= newton_tol(r)).all()
+    assert (r.residual <= 8 * EPS * term_scale(f, r.x)).all()
     J = np.array([[[2 * x, 2 * y], [y, x]] for x, y in CH_ROOTS])
     np.testing.assert_allclose(r.condition, np.linalg.cond(J), rtol=1e-10)
 
@@ -95,7 +115,7 @@ def test_refine_single_point_and_patches():
     r = refine(f, x0, patches=A, iterations=4)
     assert r.x.shape == (8,)
     assert np.abs(r.x - roots[3]).max() < 1e-12
-    assert r.residual < 1e-13 and np.isfinite(r.condition)
+    assert r.residual <= 8 * EPS * term_scale(f, r.x, A) and np.isfinite(r.condition)
 
 
 def test_refine_instance_axes_match_loop():
@@ -109,7 +129,8 @@ def test_refine_instance_axes_match_loop():
     assert r.x.shape == (N, B, 2) and r.residual.shape == (N, B)
     for i in range(N):
         ri = refine(f, x0[i], coefficients=coef[i], iterations=8)
-        np.testing.assert_allclose(r.x[i], ri.x, atol=1e-14)
+        # both at rounding level of the same roots (in practice bit-identical)
+        np.testing.assert_allclose(r.x[i], ri.x, rtol=0, atol=newton_tol(ri).max())
         np.testing.assert_allclose(r.condition[i], ri.condition, rtol=1e-12)
     assert (r.residual < 1e-12).all()
 
@@ -120,7 +141,7 @@ def test_refine_singular_and_nonfinite_points_do_not_raise():
     r = refine(f, x0)
     assert np.isinf(r.condition[0]) and np.isinf(r.condition[1])
     np.testing.assert_array_equal(r.x[0], [0, 0])
-    assert r.residual[2] < 1e-14
+    assert r.residual[2] <= 8 * EPS * term_scale(f, r.x[2])
 
 
 def test_refine_never_increases_residual():
@@ -155,7 +176,8 @@ def test_polish_sqrt2_to_50_digits():
     # quadratic convergence: from 0.014 / 0.086 away, a handful of steps, not ~170
     assert (r.iterations <= 7).all()
     assert (r.residual < 1e-50).all() and (r.error_estimate < 1e-50).all()
-    np.testing.assert_allclose(r.x_complex[:, 0], [np.sqrt(2), -np.sqrt(2)], rtol=1e-15)
+    # both correctly rounded values of sqrt(2) (mpmath -> double, IEEE sqrt): one ulp at most
+    np.testing.assert_allclose(r.x_complex[:, 0], [np.sqrt(2), -np.sqrt(2)], rtol=EPS, atol=0)
 
 
 def test_polish_2x2_exact_roots_quadratic():
@@ -213,7 +235,11 @@ def test_polish_bilinear_with_patches():
     r = polish(f, x0, patches=A, digits=30)
     assert r.converged.all()
     assert (r.residual < 1e-35).all()
-    np.testing.assert_allclose(r.x_complex, roots, atol=1e-13)
+    # x_complex is the true root rounded; the reference roots come from double-precision
+    # 4x4 solves, within a few eps cond |x| of it (cond 66 to 5e6 here, |x| 0.7 to 380);
+    # the unpolished x0 (relative error 1e-9) fails this for most roots
+    tol = newton_tol(refine(f, roots, patches=A, iterations=0))
+    assert (np.abs(r.x_complex - roots).max(axis=1) <= tol).all()
     assert len(r.x) == 20 and len(r.x[0]) == 8
 
 

@@ -16,6 +16,7 @@ from relori.coplanarity import (
     weights_rev,
 )
 from relori.rays import RayPairs, random_rays
+from tests.conftest import EPS
 
 seeds = st.integers(0, 2**32 - 1)
 
@@ -42,15 +43,20 @@ def test_M_matches_definition_and_is_symmetric_orthogonal(seed):
     rays = random_rays(7, rng=rng)
     M = bilinear_matrices(rays)
     assert M.shape == (7, 4, 4)
+    # exact: the (i, j) and (j, i) entries are the same products summed in swapped order
     assert np.array_equal(M, np.swapaxes(M, 1, 2))  # Rev (13)
-    assert np.allclose(M @ M, np.eye(4), atol=1e-14)  # symmetric + orthogonal
-    assert np.allclose(np.trace(M, axis1=1, axis2=2), 0.0, atol=1e-14)
-    # M_i = R(l_i)^T L(r_i)
+    # entries of M are products of unit-ray components (rounded to ~eps); M M and the
+    # trace are 4-term sums of them: a few eps, 16 eps with |l|^2 |r|^2 - 1 ~ 4 eps
+    assert np.allclose(M @ M, np.eye(4), rtol=0, atol=16 * EPS)  # symmetric + orthogonal
+    assert np.allclose(np.trace(M, axis1=1, axis2=2), 0.0, atol=8 * EPS)
+    # M_i = R(l_i)^T L(r_i): 4-term sums of unit-size products, two ways
     lm = Q.right_matrix(Q.pure(rays.left))
     rm = Q.left_matrix(Q.pure(rays.right))
-    assert np.allclose(M, np.swapaxes(lm, 1, 2) @ rm, atol=1e-15)
+    assert np.allclose(M, np.swapaxes(lm, 1, 2) @ rm, rtol=0, atol=8 * EPS)
     q, d = rng.standard_normal((2, 4))
-    assert np.allclose(coplanarity_errors(rays, q, d), e_by_definition(rays, q, d), atol=1e-14)
+    # two evaluations of a 16-term bilinear form with terms of size ~|q| |d|
+    tol = 16 * EPS * np.linalg.norm(q) * np.linalg.norm(d)
+    assert np.allclose(coplanarity_errors(rays, q, d), e_by_definition(rays, q, d), rtol=0, atol=tol)
 
 
 @given(seeds)
@@ -61,17 +67,22 @@ def test_e_equals_triple_product_for_d_equal_bq(seed):
     q, b = random_qb(rng, (3,))
     b = 2.5 * b  # any length
     d = Q.multiply(Q.pure(b), q)
-    assert np.allclose(coplanarity_errors(rays, q, d), triple_products(rays, q, b), atol=1e-13)
+    # e = q^T M d with |d| = |b| and t = b . (l' x r): two formulas, each to a dozen eps |b|
+    tol = 32 * EPS * np.linalg.norm(b, axis=-1, keepdims=True)
+    assert np.allclose(coplanarity_errors(rays, q, d), triple_products(rays, q, b), rtol=0, atol=tol)
 
 
 def test_residuals_vanish_at_ground_truth(scene):
     e = coplanarity_errors(scene.rays, scene.q, scene.d)
     t = triple_products(scene.rays, scene.q, scene.b)
-    assert np.max(np.abs(e)) < 1e-14
-    assert np.max(np.abs(t)) < 1e-14
-    assert np.allclose(e, t, atol=1e-15)
+    # rounding noise only: unit rays (each rounded to ~eps), unit q, a dozen operations on
+    # terms of size <= |b|.  Noise of 0.5 px (test below) gives ~1e-4.
+    tol = 16 * EPS * np.linalg.norm(scene.b)
+    assert np.max(np.abs(e)) <= tol
+    assert np.max(np.abs(t)) <= tol
+    assert np.allclose(e, t, rtol=0, atol=2 * tol)
     # sign of q is irrelevant for t
-    assert np.max(np.abs(triple_products(scene.rays, -scene.q, scene.b))) < 1e-14
+    assert np.max(np.abs(triple_products(scene.rays, -scene.q, scene.b))) <= tol
 
 
 def test_residuals_do_not_vanish_elsewhere(scene, rng):
@@ -120,7 +131,9 @@ def test_swap_invariance_is_exact_for_any_q_d(seed):
     rng = np.random.default_rng(seed)
     rays = random_rays(6, rng=rng)
     q, d = rng.standard_normal((2, 4)) + 1j * rng.standard_normal((2, 4))
-    assert np.allclose(coplanarity_errors(rays, d, q), coplanarity_errors(rays, q, d), atol=1e-13)
+    # same 16 terms summed in another order: rounding of terms of size ~|q| |d|
+    tol = 16 * EPS * np.linalg.norm(q) * np.linalg.norm(d)
+    assert np.allclose(coplanarity_errors(rays, d, q), coplanarity_errors(rays, q, d), rtol=0, atol=tol)
     assert np.allclose(coplanarity_errors(rays, -q, d), -coplanarity_errors(rays, q, d))
     assert np.allclose(coplanarity_errors(rays, q, -d), -coplanarity_errors(rays, q, d))
 
@@ -129,16 +142,19 @@ def test_dual_flips_sign_not_magnitude(noisy_scene, rng):
     """IJCV (56)-(62): q -> b q (same b) negates every t_i, exactly, for any unit b."""
     s = noisy_scene
     for q, b in [(s.q, s.b), random_qb(rng)]:
+        # "exactly" up to rounding: both sides are triple products (or bilinear forms)
+        # of unit rays and |b| = |q_dual| = |d| = 1, each to within a few eps
+        tol = 16 * EPS * np.linalg.norm(b)
         t = triple_products(s.rays, q, b)
         q_dual = Q.multiply(Q.pure(b), q)
-        assert np.allclose(triple_products(s.rays, q_dual, b), -t, atol=1e-15)
+        assert np.allclose(triple_products(s.rays, q_dual, b), -t, rtol=0, atol=tol)
         # in (q, d) form the dual is (d, -q): e changes sign
         d = Q.multiply(Q.pure(b), q)
         e = coplanarity_errors(s.rays, q, d)
-        assert np.allclose(coplanarity_errors(s.rays, d, -q), -e, atol=1e-15)
-        assert np.allclose(coplanarity_errors(s.rays, d, q), e, atol=1e-15)
+        assert np.allclose(coplanarity_errors(s.rays, d, -q), -e, rtol=0, atol=tol)
+        assert np.allclose(coplanarity_errors(s.rays, d, q), e, rtol=0, atol=tol)
         # and the swap is the dual with the baseline reversed
-        assert np.allclose(triple_products(s.rays, q_dual, -b), t, atol=1e-15)
+        assert np.allclose(triple_products(s.rays, q_dual, -b), t, rtol=0, atol=tol)
 
 
 def test_left_right_interchange_symmetry(random_bundle, rng):

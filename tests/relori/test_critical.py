@@ -16,6 +16,7 @@ from relori import quaternion as quat
 from relori.coplanarity import closest_approach, triple_products
 from relori.rays import Scene, synthetic_scene
 from relori.solutions import is_positive
+from tests.conftest import EPS
 
 SEEDS = (0, 1, 2)
 T = np.logspace(-4, -2, 9)
@@ -132,7 +133,10 @@ def test_first_order_change_vanishes_along_the_critical_direction_only(form, see
     s = _scene(form, seed)
     db, dw = s.surface.delta_b, s.surface.delta_omega
     g = cr.triple_product_derivatives(s.rays, s.q, s.b, db, dw)
-    assert g.shape == (s.n,) and np.max(np.abs(g)) < 1e-13
+    # g_i = c_i . db + d_i . dw with |c_i| <= 1, |d_i| <= |b| (unit rays): zero on the
+    # surface up to the rounding of terms of size |db| + |b| |dw|, and of the points' rays
+    scale = np.linalg.norm(db) + np.linalg.norm(s.b) * np.linalg.norm(dw)
+    assert g.shape == (s.n,) and np.max(np.abs(g)) <= 16 * EPS * scale
     # ... not for generic points along the same direction
     gen = synthetic_scene(25, rng=100 + seed)
     dbg = db - (db @ gen.b) * gen.b
@@ -191,7 +195,10 @@ def test_perturb_and_error_along_conventions():
     # δω in the right frame: q_t = exp(t δω/2) q (IJCV (45))
     assert np.allclose(qt, quat.update(q, [0, 0, 0.1], form="exact"))
     s = synthetic_scene(10, rng=2)
-    assert cr.error_along(s.rays, s.q, s.b, [0, 0, 1.0], [0, 0, 0], [0.0])[0] < 1e-24
+    # t = 0: the error at the truth, a sum of n squared rounding-level triple products
+    # (each within 16 eps |b|)
+    e0 = cr.error_along(s.rays, s.q, s.b, [0, 0, 1.0], [0, 0, 0], [0.0])[0]
+    assert e0 <= s.n * (16 * EPS * np.linalg.norm(s.b)) ** 2
     w = np.arange(1.0, 11.0)
     e = triple_products(s.rays, *cr.perturb(s.q, s.b, [0.0, 0, 0], [0.1, 0, 0], 1.0))
     assert np.isclose(cr.error_along(s.rays, s.q, s.b, [0.0, 0, 0], [0.1, 0, 0], [1.0], weights=w)[0],
@@ -206,8 +213,13 @@ def test_perturb_and_error_along_conventions():
 def test_fit_recovers_the_critical_direction(form):
     s = _scene(form, 1)
     fit = cr.fit_critical_surface(s.rays, s.q, s.b)
-    assert fit.condition > 1e24 and fit.singular_values.shape == (5,)
-    assert fit.rms_derivative < 1e-14
+    # singular up to rounding: s_min is at most the rounding of J (a few eps per entry of
+    # rows of size <= s_max), so rms = s_min / sqrt(n) <= 16 eps s_max and the condition
+    # (s_max / s_min)^2 >= 1 / (16 eps sqrt(n))^2 ~ 3e27.  At a relative distance 1e-6
+    # from the surface the condition is only ~5e13 (and grows as its inverse square).
+    s_max = fit.singular_values[0]
+    assert fit.condition >= 1 / (16 * EPS * np.sqrt(s.n)) ** 2 and fit.singular_values.shape == (5,)
+    assert fit.rms_derivative <= 16 * EPS * s_max
     assert np.isclose(np.linalg.norm(fit.direction), 1.0)
     assert abs(fit.direction[:3] @ s.b) < 1e-12                      # b . δb = 0
     if form == "intersecting_planes":

@@ -14,6 +14,7 @@ from relori import iterative as it
 from relori import quaternion as quat
 from relori import solutions as sol
 from relori.rays import RayPairs, random_rays, synthetic_scene
+from tests.conftest import EPS
 
 NOISE_PX = 0.5
 SIGMA = NOISE_PX / 800.0
@@ -126,7 +127,9 @@ def test_five_point_starts_are_not_abandoned():
 def test_five_pairs_exact_and_ambiguity_reported():
     s = synthetic_scene(5, rng=107)
     res = est.relative_orientation(s.rays, seeds="group", seed=0)
-    assert res.status == 0 and res.error < 1e-20
+    # exact: every coplanarity error is rounding noise (below exact_rms = 1e-14 RMS,
+    # ~45 eps for unit rays), so sum w_i e_i^2 <= n max(w) (64 eps)^2
+    assert res.status == 0 and res.error <= s.n * np.max(res.weights) * (64 * EPS) ** 2
     assert _close_to_truth(res, s, 1e-9, 1e-9)
     assert res.leave_one_out is None  # no degrees of freedom
     # another scene has four positive exact solutions: reported as ambiguous
@@ -152,7 +155,7 @@ class _FakeResult:
 def _install_fake(monkeypatch, solutions_for):
     calls = []
 
-    def solve_five_point_batch(left, right, *, seed=None, mode="default"):
+    def solve_five_point_batch(left, right, *, seed=None, mode="parameter"):
         calls.append((np.array(left), np.array(right), seed))
         return [solutions_for(L, R) for L, R in zip(left, right)]
 

@@ -78,7 +78,7 @@ def test_robust_recovers_truth_and_rejects_planted_errors(scene_seed, frac):
     assert rep.n_subsets >= max(rep.options.min_subsets, rep.required_subsets)
     assert rep.n_subsets % rep.options.batch_size == 0 and rep.n_batches == rep.n_subsets // 16
     assert rep.required_subsets == est._required_subsets(int(rep.hypothesis_inliers.sum()), 40, 0.99)
-    assert res.n_starts == rep.n_hypotheses >= 1 and rep.five_point_mode == "symmetric"
+    assert res.n_starts == rep.n_hypotheses >= 1 and rep.five_point_mode == "parameter"
     assert np.all(np.isinf(rep.residuals[~good]) | (np.abs(rep.residuals[~good]) > 3))
     assert np.all(np.abs(rep.residuals[res.inliers]) <= 3)
     # the refined diagnostics are those of Horn's least squares on the inliers
@@ -150,7 +150,7 @@ class _FakeResult:
 def _install_fake(monkeypatch, solutions_for):
     calls = []
 
-    def solve_five_point_batch(left, right, *, seed=None, mode="default"):
+    def solve_five_point_batch(left, right, *, seed=None, mode="parameter"):
         calls.append(dict(n=len(left), seed=seed, mode=mode))
         return [solutions_for(np.asarray(L), np.asarray(R)) for L, R in zip(left, right)]
 
@@ -188,7 +188,7 @@ def test_adaptive_stopping_with_a_stand_in_solver(monkeypatch):
     res = est.relative_orientation(rays, robust=True, seed=3, sigma=SIGMA, robust_options=opts)
     rep = res.robust
     assert res.success and res.status == 0
-    assert all(c["n"] == 4 and isinstance(c["seed"], int) and c["mode"] == "symmetric"
+    assert all(c["n"] == 4 and isinstance(c["seed"], int) and c["mode"] == "parameter"
                for c in calls)
     assert rep.n_batches == len(calls) and rep.n_subsets == 4 * len(calls)
     # stops at the first batch boundary past the required number, not later

@@ -5,6 +5,7 @@ import pytest
 
 from relori import groups
 from relori import quaternion as quat
+from tests.conftest import EPS
 
 TABLES = {
     "tetrahedral": groups.tetrahedral,
@@ -23,7 +24,8 @@ def _min_angle_to(samples, q):
 def test_group_order_unit_and_distinct(name):
     g = TABLES[name]()
     assert g.shape == (groups.GROUP_ORDERS[name], 4)
-    assert np.allclose(np.linalg.norm(g, axis=1), 1.0, atol=1e-15)
+    # table entries are correctly rounded constants; a 4-term norm adds a few roundings
+    assert np.allclose(np.linalg.norm(g, axis=1), 1.0, rtol=0, atol=4 * EPS)
     # distinct rotations: no two elements equal up to sign
     gram = np.abs(g @ g.T) - np.eye(len(g))
     assert np.max(gram) < 1 - 1e-9

@@ -15,6 +15,7 @@ from relori import estimate as est
 from relori import images
 from relori import quaternion as quat
 from relori.coplanarity import closest_approach, triple_products
+from tests.conftest import EPS
 
 F, CX, CY, DOFFS, B = 500.0, 20.3, 15.7, 7.5, 0.2
 KL = np.array([[F, 0, CX], [0, F, CY], [0, 0, 1.0]])
@@ -54,7 +55,9 @@ def test_pixels_rays_and_order():
     assert c.score.tolist() == [1.5, 2.0, 2.5, -0.5]
     for px, ray, K in ((c.left_px, c.rays.left, KL), (c.right_px, c.rays.right, KR)):
         h = np.linalg.solve(K, np.column_stack([px, np.ones(4)]).T).T
-        assert np.allclose(ray, h / np.linalg.norm(h, axis=1, keepdims=True), atol=1e-15)
+        # unit vectors by two routes (K triangular: (x - c) / f, then a norm and a
+        # division): a few roundings of unit-size numbers each
+        assert np.allclose(ray, h / np.linalg.norm(h, axis=1, keepdims=True), rtol=0, atol=8 * EPS)
     assert not c.left_px.flags.writeable and not c.rays.left.flags.writeable
     # K_right defaults to K_left
     same = images.disparity_correspondences(D, KL)
@@ -65,11 +68,14 @@ def test_rectified_pairs_are_exactly_coplanar_with_the_identity_and_x_baseline()
     D, _ = _rectified_scene(0)
     c = images.disparity_correspondences(D, KL, KR)
     t = triple_products(c.rays, Q_TRUE, B_TRUE)
-    assert np.max(np.abs(t)) < 1e-15
+    # t_i = l_y r_z - l_z r_y, zero for rays in the same row up to the rounding of the
+    # two normalised unit rays (a few eps each); a rotation about x by 1e-13 rad, or the
+    # baseline tilted by 1e-12, already gives ~50 times this bound
+    assert np.max(np.abs(t)) <= 8 * EPS
     # ... whatever the disparities (they only decide the depths)
     rnd = np.random.default_rng(1).uniform(-5, 50, D.shape)
     t = triple_products(images.disparity_correspondences(rnd, KL, KR).rays, Q_TRUE, B_TRUE)
-    assert np.max(np.abs(t)) < 1e-15
+    assert np.max(np.abs(t)) <= 8 * EPS
 
 
 def test_sign_of_the_baseline_and_depths():
@@ -220,7 +226,9 @@ def test_motorcycle_disparity_pairs_are_the_exact_case(pair):
     assert quat.angle_between(res.q, pair.q_true) < 1e-12
     assert np.arccos(np.clip(res.b @ pair.b_true, -1, 1)) < 1e-7  # arccos near 1: ~sqrt(eps)
     assert np.linalg.norm(res.b - pair.b_true) < 1e-12
-    assert res.variance_factor < 1e-24
+    # exactly coplanar pairs: errors at rounding level (64 eps each, see test_estimate),
+    # so E / (n - 5) <= n max(w) (64 eps)^2 / (n - 5)
+    assert res.variance_factor <= res.n * np.max(res.weights) * (64 * EPS) ** 2 / (res.n - 5)
 
 
 def test_motorcycle_sift_matches_robust_estimation(pair, matches):

@@ -11,10 +11,27 @@ from relori import quaternion as quat
 from relori import solutions as sol
 from relori.coplanarity import coplanarity_errors, triple_products, weights_ijcv
 from relori.rays import RayPairs, from_pixels, project, random_rays, synthetic_scene
+from tests.conftest import EPS
 
 SCHEMES = ("rev", "ijcv")
 NOISE_PX = 0.5
 FOCAL = 800.0
+# An "exact" solution (status 2) stops once the RMS coplanarity error is below
+# IterationOptions.exact_rms = 1e-14 (~45 eps for unit rays and quaternions): its errors
+# are rounding noise of at most ~64 eps each, so sum w_i e_i^2 <= n max(w) (64 eps)^2.
+# A solution off by 1e-8 rad already has errors ~1e-9: ~5e9 times this bound.
+EXACT_E = 64 * EPS
+
+
+def _exact_error_bound(res):
+    """Largest weighted error sum of an exact solution: n max(w) (64 eps)^2."""
+    return res.n * np.max(res.weights) * EXACT_E**2
+
+
+def _trace_C(rays, q):
+    """trace of C = sum c_i c_i^T, c_i = l'_i x r_i (IJCV (14)): the scale of its eigenvalues."""
+    c = np.cross(quat.rotate(np.asarray(q)[..., None, :], rays.left), rays.right)
+    return np.sum(c * c, axis=(-2, -1))
 
 
 def _perturbed(s, rng, angle=0.1, db=0.1):
@@ -75,7 +92,11 @@ def test_rev_linearisation_of_the_bilinear_error(rng):
     dq, dd = 1e-3 * rng.standard_normal(4), 1e-3 * rng.standard_normal(4)
     exact = coplanarity_errors(s.rays, q[0] + dq, d[0] + dd)
     second = np.einsum("a,nab,b->n", dq, prob.M, dd)
-    assert np.allclose(exact, e[0] + J[0, :, :4] @ dq + J[0, :, 4:] @ dd + second, atol=1e-15)
+    # e is bilinear, so the expansion is exact; each side is a 16-term bilinear form with
+    # terms of size <= |q + dq| |d + dd| ~ 1 (|M_i| entries <= 1): a few eps per evaluation.
+    # (Dropping the second-order term, ~1e-6, would fail by 8 orders of magnitude.)
+    lin = e[0] + J[0, :, :4] @ dq + J[0, :, 4:] @ dd + second
+    assert np.allclose(exact, lin, rtol=0, atol=16 * EPS)
 
 
 def test_rev_to_ijcv_tangent_map(rng):
@@ -108,7 +129,7 @@ def test_noise_free_converges_to_truth_in_few_steps(scheme, n, rng):
     assert res.iterations <= 8
     dq, db = _dist_to_truth(res, s)
     assert dq < 1e-11 and db < 1e-11
-    assert res.error < 1e-24
+    assert res.error <= _exact_error_bound(res)
     assert res.is_positive and res.sign_action == "none"
     assert np.allclose(res.d, sol.d_from_qb(res.q, res.b))
 
@@ -127,8 +148,10 @@ def test_history_decreases_within_a_phase():
     for r in it.refine_many(s.rays, groups.octahedral(), weights="unit"):
         h = r.history
         # every accepted step lowers the error (Rev 2.2), up to the rounding of
-        # evaluating the same error by two formulas
-        assert np.all(np.diff(h) < 1e-13 * h[:-1]), h
+        # evaluating the same error h = sum e_i^2 by two formulas: each e_i (unit rays,
+        # unit q and d) to a few eps, so |dh| <= 2 sum |e_i| 8 eps <= 16 eps sqrt(n h)
+        # (Cauchy-Schwarz), twice.  A genuine increase is a fraction of h itself.
+        assert np.all(np.diff(h) <= 32 * EPS * np.sqrt(s.n * h[:-1])), h
 
 
 # ---------------------------------------------------------------------------
@@ -168,6 +191,11 @@ def test_weighted_result_minimises_the_weighted_error(scheme, rng):
 
     f0 = f(res.q, res.b)
     assert f0 == pytest.approx(res.error, rel=1e-12)
+    # f is evaluated to within 2 sum w_i |t_i| |dt_i| <= 8 eps sqrt(f sum w) (each t_i of
+    # unit rays and unit b to ~4 eps, Cauchy-Schwarz); two evaluations are compared.  At
+    # the step eps = 1e-7 the curvature raises f by ~10 times this bound; from a mere fixed
+    # point of the reweighting (0.3 mrad away) f drops by ~10^4 times it.
+    rounding = 16 * EPS * np.sqrt(f0 * np.sum(weights_ijcv(s.rays, res.q, res.b, sig, sig)))
     eps = 1e-7
     for _ in range(20):
         u = rng.standard_normal(3)
@@ -175,7 +203,7 @@ def test_weighted_result_minimises_the_weighted_error(scheme, rng):
         for sign in (1, -1):
             qq = quat.update(res.q, sign * eps * u / np.linalg.norm(u), form="exact")
             bb = res.b + sign * eps * v / np.linalg.norm(v)
-            assert f(qq, bb / np.linalg.norm(bb)) >= f0 * (1 - 1e-13)
+            assert f(qq, bb / np.linalg.norm(bb)) >= f0 - rounding
 
 
 def test_the_two_schemes_agree(noisy_scene):
@@ -252,7 +280,7 @@ def test_covariance_matches_monte_carlo():
 def test_n_equals_five_has_no_variance_estimate():
     s = synthetic_scene(5, rng=9, noise_px=NOISE_PX)
     res = it.refine(s.rays, s.q, s.b, sigma=NOISE_PX / FOCAL)
-    assert res.status == 2 and res.error < 1e-20  # five pairs: an exact solution
+    assert res.status == 2 and res.error <= _exact_error_bound(res)  # five pairs: exact
     assert np.isnan(res.variance_factor) and res.chi2_passed is None
     assert np.all(np.isnan(res.covariance))
 
@@ -319,17 +347,24 @@ def test_best_baseline_noise_free_and_optimal(rng):
     s = synthetic_scene(15, rng=21)
     fit = it.best_baseline(s.rays, s.q)
     assert np.allclose(fit.b, s.b / np.linalg.norm(s.b), atol=1e-12)
-    assert fit.n_positive == 15 and fit.error < 1e-20
+    # error = smallest eigenvalue of C (noise-free: zero), computed by eigh to a few eps
+    # times ||C|| <= trace C (C is positive semi-definite); 16 eps covers forming C too.
+    # (A rotation off by 1e-6 rad gives ~70 times this bound: an eigenvalue resolves the
+    # rotation only to ~sqrt(eps); the baseline above is the sharper check.)
+    assert fit.n_positive == 15 and fit.error <= 16 * EPS * _trace_C(s.rays, s.q)
     assert np.allclose(fit.d, sol.d_from_qb(s.q, fit.b))
     noisy = synthetic_scene(15, rng=21, noise_px=2.0)
     qs = quat.random(7, rng=rng)
     fits = it.best_baseline(noisy.rays, qs)
     assert fits.b.shape == (7, 3) and fits.error.shape == (7,)
     for q, b, err in zip(qs, fits.b, fits.error):
-        assert np.sum(triple_products(noisy.rays, q, b) ** 2) == pytest.approx(err, rel=1e-9, abs=1e-15)
+        # the eigenvalue is accurate to a few eps trace C (above); the direct sum of the
+        # t_i^2 = (b . c_i)^2 <= |c_i|^2 agrees to within that
+        tol = 16 * EPS * _trace_C(noisy.rays, q)
+        assert np.sum(triple_products(noisy.rays, q, b) ** 2) == pytest.approx(err, rel=0, abs=tol)
         other = rng.standard_normal((200, 3))
         other /= np.linalg.norm(other, axis=1, keepdims=True)
-        assert np.all(np.sum(triple_products(noisy.rays, q, other) ** 2, axis=1) >= err - 1e-15)
+        assert np.all(np.sum(triple_products(noisy.rays, q, other) ** 2, axis=1) >= err - tol)
     with pytest.raises(ValueError, match="weights"):
         it.best_baseline(s.rays, s.q, weights=np.ones(3))
 
@@ -364,7 +399,7 @@ def test_eightfold_symmetric_starts_give_one_minimum():
 def test_global_search_for_five_pairs_finds_exact_solutions():
     s = synthetic_scene(5, rng=3)
     res = it.global_search(s.rays, groups.hemisphere(100), weights="unit")
-    assert all(m.status == 2 and m.error < 1e-20 for m in res.minima)
+    assert all(m.status == 2 and m.error <= _exact_error_bound(m) for m in res.minima)
     assert 1 <= res.n_minima <= 10  # at most 10 essential matrices (20 solutions mod twisted pair)
     assert res.best is not None and _dist_to_truth(res.best, s)[0] < 1e-9
     Es = np.array([m.E for m in res.minima])

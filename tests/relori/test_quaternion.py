@@ -6,6 +6,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from relori import quaternion as Q
+from tests.conftest import EPS, TINY
 
 coord = st.floats(-1.0, 1.0, allow_nan=False, allow_infinity=False)
 any_quat = st.tuples(coord, coord, coord, coord).map(np.array)
@@ -18,8 +19,18 @@ near_pi = st.floats(0.0, 12.0).map(lambda k: np.pi - 10.0 ** (-k)) | st.just(np.
 
 
 def same_rotation(p, q, atol=1e-12):
-    """p and q equal up to sign."""
-    return np.allclose(p, q, atol=atol) or np.allclose(p, -q, atol=atol)
+    """p and q equal up to sign (unit quaternions: an absolute tolerance only)."""
+    return np.allclose(p, q, rtol=0, atol=atol) or np.allclose(p, -q, rtol=0, atol=atol)
+
+
+def product_tol(*factors, k=8):
+    """Rounding bound for products of quaternions: k EPS |p| |q| ..., plus TINY.
+
+    An entry of p q is a 4-term sum of products p_i q_j; it is at most |p| |q| and is
+    rounded to within ~4 EPS |p| |q|.  Two ways of computing it differ by at most twice
+    that (k = 8).  TINY covers subnormal inputs, where rounding is absolute.
+    """
+    return k * EPS * np.prod([np.hypot.reduce(f) for f in factors]) + TINY  # |f|, no underflow
 
 
 # --- algebra -----------------------------------------------------------------
@@ -39,32 +50,38 @@ def test_basis_products():
 def test_multiply_associative_and_matrices(p, q, r):
     pq = Q.multiply(p, q)
     assert np.allclose(Q.multiply(pq, r), Q.multiply(p, Q.multiply(q, r)), atol=1e-12)
-    assert np.allclose(Q.left_matrix(p) @ q, pq, atol=1e-14)
-    assert np.allclose(Q.right_matrix(q) @ p, pq, atol=1e-14)
+    assert np.allclose(Q.left_matrix(p) @ q, pq, rtol=0, atol=product_tol(p, q))
+    assert np.allclose(Q.right_matrix(q) @ p, pq, rtol=0, atol=product_tol(p, q))
     # left and right multiplications commute (associativity)
     assert np.allclose(
-        Q.left_matrix(p) @ Q.right_matrix(r), Q.right_matrix(r) @ Q.left_matrix(p), atol=1e-14
+        Q.left_matrix(p) @ Q.right_matrix(r), Q.right_matrix(r) @ Q.left_matrix(p),
+        rtol=0, atol=product_tol(p, r),
     )
 
 
 @given(any_quat, any_quat)
 def test_conjugate_and_norm_identities(p, q):
     # (p q)* = q* p*, |p q| = |p| |q| (Rev (53)), q q* = (q.q) e (Rev (50))
+    tol = product_tol(p, q)
     assert np.allclose(
-        Q.conjugate(Q.multiply(p, q)), Q.multiply(Q.conjugate(q), Q.conjugate(p)), atol=1e-14
+        Q.conjugate(Q.multiply(p, q)), Q.multiply(Q.conjugate(q), Q.conjugate(p)), rtol=0, atol=tol
     )
-    assert np.isclose(Q.norm(Q.multiply(p, q)), Q.norm(p) * Q.norm(q), atol=1e-14)
-    assert np.allclose(Q.multiply(q, Q.conjugate(q)), Q.dot(q, q) * np.eye(4)[0], atol=1e-14)
+    # the norm sums unscaled squares, which underflow for norms below sqrt(TINY)
+    assert np.isclose(Q.norm(Q.multiply(p, q)), Q.norm(p) * Q.norm(q), rtol=0,
+                      atol=tol + np.sqrt(TINY))
+    assert np.allclose(Q.multiply(q, Q.conjugate(q)), Q.dot(q, q) * np.eye(4)[0], rtol=0,
+                       atol=product_tol(q, q))
     assert np.allclose(Q.left_matrix(Q.conjugate(q)), Q.left_matrix(q).T)
     assert np.allclose(Q.right_matrix(Q.conjugate(q)), Q.right_matrix(q).T)
 
 
 @given(any_quat, any_quat, unit_quat)
 def test_dot_identities(a, b, q):
-    # Rev (52) and (54)
-    assert np.isclose(Q.dot(Q.multiply(a, q), Q.multiply(b, q)), Q.dot(a, b), atol=1e-14)
+    # Rev (52) and (54); |q| = 1: two products and a dot, three rounded 4-term sums
+    tol = product_tol(a, b, k=16)
+    assert np.isclose(Q.dot(Q.multiply(a, q), Q.multiply(b, q)), Q.dot(a, b), rtol=0, atol=tol)
     rhs = Q.dot(a, Q.multiply(b, Q.conjugate(q)))
-    assert np.isclose(Q.dot(Q.multiply(a, q), b), rhs, atol=1e-14)
+    assert np.isclose(Q.dot(Q.multiply(a, q), b), rhs, rtol=0, atol=tol)
 
 
 def test_batched_broadcasting(rng):
@@ -116,7 +133,8 @@ def test_shape_errors_name_argument():
 def test_normalize_extreme_scales():
     for s in (1e-200, 1e200):
         q = Q.normalize(s * np.array([1.0, 2.0, 2.0, 4.0]))
-        assert np.allclose(q, np.array([1.0, 2.0, 2.0, 4.0]) / 5.0, rtol=1e-15)
+        # no overflow or underflow: a scaling, a norm and a division, a few roundings
+        assert np.allclose(q, np.array([1.0, 2.0, 2.0, 4.0]) / 5.0, rtol=4 * EPS, atol=0)
 
 
 # --- rotations -----------------------------------------------------------------
@@ -161,7 +179,9 @@ def test_from_matrix_round_trip(q):
     q2 = Q.from_matrix(R)
     assert np.isclose(np.linalg.norm(q2), 1.0)
     assert same_rotation(q2, q, atol=1e-10)
-    assert np.allclose(Q.to_matrix(q2), R, atol=1e-14)
+    # R entries are 4-term sums of products of unit-quaternion components: each pass
+    # (q -> R, R -> q2 -> R) costs a few eps
+    assert np.allclose(Q.to_matrix(q2), R, rtol=0, atol=16 * EPS)
 
 
 @given(axis, near_pi)
@@ -169,8 +189,9 @@ def test_from_matrix_near_half_turn(w, theta):
     q = Q.from_axis_angle(w, theta)
     R = Q.to_matrix(q)
     q2 = Q.from_matrix(R)
-    assert same_rotation(q2, q, atol=1e-14)
-    assert np.allclose(Q.to_matrix(q2), R, atol=1e-15)
+    # the well-conditioned branch (largest component first) near a half turn: a few eps
+    assert same_rotation(q2, q, atol=8 * EPS)
+    assert np.allclose(Q.to_matrix(q2), R, rtol=0, atol=16 * EPS)
 
 
 def test_from_matrix_exact_half_turns_and_identity():
@@ -186,7 +207,7 @@ def test_from_matrix_batched(rng):
     q = Q.random((3, 5), rng=rng)
     q2 = Q.from_matrix(Q.to_matrix(q))
     assert q2.shape == (3, 5, 4)
-    assert np.allclose(np.abs(np.sum(q * q2, axis=-1)), 1.0, atol=1e-14)
+    assert np.allclose(np.abs(np.sum(q * q2, axis=-1)), 1.0, rtol=0, atol=8 * EPS)
     assert np.all(Q.canonical(q2) == q2)
 
 
@@ -281,10 +302,12 @@ def test_angle_between_small_angles_accurate():
 def test_incremental_forms(form, rng):
     dw = rng.uniform(-1, 1, (50, 3))
     dq = Q.incremental(dw, form=form)
-    assert np.allclose(Q.norm(dq), 1.0, atol=1e-14)
+    # unit up to the rounding of a square root or a normalisation: a few eps
+    assert np.allclose(Q.norm(dq), 1.0, rtol=0, atol=8 * EPS)
     assert np.all(dq[:, 0] > 0)
-    # axis is along dw
-    assert np.allclose(np.cross(dq[:, 1:], dw), 0.0, atol=1e-14)
+    # axis is along dw: dq[1:] = c dw up to a rounding per component, |dq[1:]| <= 1
+    tol = 8 * EPS * np.linalg.norm(dw, axis=1, keepdims=True)
+    assert np.allclose(np.cross(dq[:, 1:], dw), 0.0, atol=tol)
     # first order agreement with IJCV (44): 1 + dw/2
     small = 1e-4 * dw
     err = Q.incremental(small, form=form) - np.column_stack([np.ones(50), small / 2])

@@ -15,6 +15,7 @@ from relori.rays import (
     random_rays,
     synthetic_scene,
 )
+from tests.conftest import EPS
 
 GOOD = np.array([[0.0, 0.0, 2.0], [1.0, 1.0, 1.0], [-3.0, 0.0, 4.0]])
 
@@ -50,7 +51,9 @@ def test_raypairs_does_not_alias_input():
 
 def test_raypairs_extreme_magnitudes():
     rays = RayPairs(1e-200 * GOOD, 1e200 * GOOD)
-    assert np.allclose(rays.left, rays.right, rtol=1e-15)
+    # the same unit directions, neither underflowed nor overflowed: a scaling, a norm and
+    # a division each, a few roundings of unit-size numbers
+    assert np.allclose(rays.left, rays.right, rtol=0, atol=4 * EPS)
     assert np.allclose(rays.left[1], np.ones(3) / np.sqrt(3))
 
 

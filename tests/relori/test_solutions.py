@@ -25,6 +25,7 @@ from relori.solutions import (
     skew,
     swap,
 )
+from tests.conftest import EPS
 
 seeds = st.integers(0, 2**32 - 1)
 
@@ -48,7 +49,8 @@ def test_qd_conversions_round_trip(seed):
     q, b = random_qb(rng, (5,))
     b = b * rng.uniform(0.1, 10.0, (5, 1))
     d = d_from_qb(q, b)
-    assert np.allclose(Q.dot(q, d), 0.0, atol=1e-14)  # Rev (9)
+    # Rev (9): d = b q is a 16-term product and q . d a 4-term sum, terms of size ~|b|
+    assert np.allclose(Q.dot(q, d), 0.0, atol=16 * EPS * np.linalg.norm(b, axis=-1))
     assert np.allclose(Q.norm(d), np.linalg.norm(b, axis=-1))
     assert np.allclose(b_from_qd(q, d), b)  # Rev (10)
     assert np.allclose(b_from_qd(3.0 * q, 3.0 * d), b)  # scale of (q, d) together
@@ -81,12 +83,16 @@ def test_qd_from_rb_broadcasts():
 
 def test_essential_satisfies_epipolar_constraint(scene):
     E = essential_from_rb(scene.R, scene.b)
-    assert np.max(np.abs(epipolar(E, scene.rays))) < 1e-14
+    # |E|_F = 1 and unit rays: r^T E l is a 9-term sum of unit-size products, and E and
+    # the rays are themselves rounded; 16 eps
+    assert np.max(np.abs(epipolar(E, scene.rays))) <= 16 * EPS
     assert np.isclose(np.linalg.norm(E), 1.0)
-    assert np.allclose(essential_from_qd(scene.q, scene.d), E, atol=1e-15)
-    # rank 2 with equal non-zero singular values
+    # entries of a unit-norm matrix by two formulas: a few roundings each
+    assert np.allclose(essential_from_qd(scene.q, scene.d), E, rtol=0, atol=8 * EPS)
+    # rank 2 with equal non-zero singular values; the SVD is backward stable:
+    # |sigma - sigma_exact| <= a few eps ||E||_2
     sv = np.linalg.svd(E, compute_uv=False)
-    assert np.allclose(sv, [1 / np.sqrt(2), 1 / np.sqrt(2), 0.0], atol=1e-14)
+    assert np.allclose(sv, [1 / np.sqrt(2), 1 / np.sqrt(2), 0.0], rtol=0, atol=8 * EPS)
 
 
 def test_essential_raw_convention(noisy_scene, rng):
@@ -110,10 +116,12 @@ def test_normalize_essential_sign_rule(rng):
     lead = np.argmax(mag >= 0.5 * mag.max(axis=1, keepdims=True), axis=1)
     assert np.all(flat[np.arange(50), lead] > 0)
     assert np.allclose(normalize_essential(-3.0 * E), N)  # scale and sign invariant
-    assert np.allclose(normalize_essential(N), N, atol=1e-15)  # idempotent
+    # idempotent up to the rounding of a norm and a division of unit-norm entries
+    assert np.allclose(normalize_essential(N), N, rtol=0, atol=8 * EPS)
     # entries tied in magnitude up to rounding (R = I, t along z): the entry
     # (0, 1) is the first above half the maximum, whichever of the two is larger
-    for eps in (1e-16, -1e-16):
+    # (factors 1 +- EPS: a rounding-level difference either way)
+    for eps in (EPS, -EPS):
         tie = skew([0.0, 0.0, 1.0]) * (1 + np.array([[0, eps, 0], [-eps, 0, 0], [0, 0, 0]]))
         assert normalize_essential(tie)[0, 1] > 0 and normalize_essential(-tie)[0, 1] > 0
 
@@ -221,10 +229,13 @@ def test_sign_group_errors_and_essential(noisy_scene):
     assert qs.shape == (8, 4) and ds.shape == (8, 4)
     e = coplanarity_errors(s.rays, s.q, s.d)
     eg = coplanarity_errors(s.rays, qs, ds)
-    assert np.allclose(eg, np.array([1, 1, -1, -1, 1, 1, -1, -1])[:, None] * e, atol=1e-15)
-    # one normalised E for all eight
+    # sign changes are exact; the swapped members sum the same 16 terms (size ~|q| |d|)
+    # in another order
+    signs = np.array([1, 1, -1, -1, 1, 1, -1, -1])[:, None]
+    assert np.allclose(eg, signs * e, rtol=0, atol=16 * EPS * np.linalg.norm(s.d))
+    # one normalised E for all eight: unit-norm entries by different formulas
     E = essential_from_qd(qs, ds)
-    assert np.allclose(E, E[0], atol=1e-14)
+    assert np.allclose(E, E[0], rtol=0, atol=8 * EPS)
     # pairs (0,1), (2,3), (4,5), (6,7) are physically identical; four distinct (R, b)
     R, b = rb_from_qd(qs, ds)
     for k in range(0, 8, 2):
