@@ -241,7 +241,8 @@ def refine(system: PolynomialSystem, x, *, coefficients=None, patches=None,
     >>> from homotopy.polish import refine
     >>> f = PolynomialSystem([[[2], [0]]], [[1, -2]])          # x^2 - 2
     >>> r = refine(f, np.array([[1.4], [-1.42]]))
-    >>> np.allclose(r.x[:, 0], [np.sqrt(2), -np.sqrt(2)]), bool((r.residual < 1e-14).all())
+    >>> eps = np.finfo(float).eps         # residual: rounding of x^2 - 2, terms of size 2
+    >>> np.allclose(r.x[:, 0], [np.sqrt(2), -np.sqrt(2)]), bool((r.residual <= 8 * eps * 4).all())
     (True, True)
     >>> np.round(r.condition, 6)
     array([1., 1.])

@@ -45,6 +45,7 @@ from .tracker import CONSERVATIVE, DEFAULT, TrackCode, TrackerOptions, refine, t
 
 __all__ = ["SolverOptions", "solve", "solve_homotopy", "parameter_homotopy", "as_generator"]
 
+_EPS = np.finfo(float).eps
 _SUCCESS = STATUS_CODES[PathStatus.SUCCESS]
 _SINGULAR = STATUS_CODES[PathStatus.SINGULAR]
 _FAILED = STATUS_CODES[PathStatus.FAILED]
@@ -129,10 +130,12 @@ def _nonsingular(res, cond, step, opts):
 
     A multiple root can have a small residual and a moderate condition number
     at a nearby point, but Newton converges only linearly there: its last
-    step stays far above ``eps * cond``.
+    step stays far above ``eps * cond``.  Accepted: a last step within
+    ``64 eps cond`` (the attainable accuracy of a double-precision Newton
+    fixed point, with room for the 8-term sums of the correction), or 1e-11.
     """
     return ((res <= opts.residual_tol) & (cond <= opts.singular_condition)
-            & (step <= np.maximum(1e-11, 1e-14 * cond)))
+            & (step <= np.maximum(1e-11, 64 * _EPS * cond)))
 
 
 def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None):

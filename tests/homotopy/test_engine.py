@@ -55,6 +55,17 @@ def cyclic(n):
     return PolynomialSystem(exps, coefs)
 
 
+EPS = np.finfo(float).eps
+
+
+def term_scale(f, X):
+    """Per point, max_k sum_t |c_t| |x^e_t|: the size of the terms whose rounding makes up a
+    double-precision residual of F at X (rows of points)."""
+    ax = np.abs(np.asarray(X))
+    terms = np.abs(f.term_coefficients) * np.prod(ax[..., None, :] ** f.term_exponents, axis=-1)
+    return np.max([terms[..., f.term_equation == k].sum(axis=-1) for k in range(f.n_equations)], axis=0)
+
+
 def match(found, expected, tol=1e-8):
     """Every expected root is within tol of exactly one found root."""
     found = np.asarray(found).reshape(len(found), -1)
@@ -144,7 +155,8 @@ def test_cyclic5_root_count():
     assert r.n_success == 70
     assert r.n_paths == 120
     assert r.n_success + r.n_singular + r.n_at_infinity + r.n_failed == 120
-    assert np.abs(f.evaluate(r.solutions())).max() < 1e-10
+    Z = r.solutions()
+    assert (np.abs(f.evaluate(Z)).max(axis=-1) <= 64 * EPS * term_scale(f, Z)).all()
 
 
 # ----------------------------------------------------------------------------- start systems
@@ -156,7 +168,8 @@ def test_linear_product_start_roots_count_and_residual():
     A = random_patches(groups, 5, rng)
     X = st.roots(A)
     assert len(X) == multihomogeneous_bezout_number(D, [2, 1])
-    assert st.residual(X).max() < 1e-12
+    # start roots: 4x4 linear solves, then a product of linear forms of unit-size vectors
+    assert st.residual(X).max() <= 64 * EPS * np.abs(X).max() ** 3
     assert np.allclose(X @ A.T, 1)
     assert len(np.unique(np.round(X, 8), axis=0)) == len(X)
 
@@ -165,7 +178,8 @@ def test_total_degree_start_roots():
     st = total_degree_start_system([2, 3], 3)
     A = random_patches(st.groups, 3, np.random.default_rng(5))
     X = st.roots(A)
-    assert len(X) == 6 and st.residual(X).max() < 1e-12
+    # roots of unity times the patch scale: x_k^d - h^d with |x_k| = |h| in the patch chart
+    assert len(X) == 6 and st.residual(X).max() <= 16 * EPS * np.abs(X).max() ** 3
 
 
 # ----------------------------------------------------------------------------- solving
@@ -195,7 +209,7 @@ def test_random_bilinear_all_twenty_certified():
     assert r.certification.n_certified == 20 and r.certification.all_distinct
     assert r.is_complete
     Z = r.solutions()
-    assert np.abs(f.evaluate(Z)).max() / np.abs(Z).max() ** 2 < 1e-10
+    assert (np.abs(f.evaluate(Z)).max(axis=-1) <= 64 * EPS * term_scale(f, Z)).all()
     assert r.n_real % 2 == 0
 
 

@@ -12,6 +12,9 @@ from relori.fivepoint import (bq_system, five_point_system, solve_five_point,
 from relori.rays import RayPairs, random_rays, synthetic_scene
 
 
+EPS = np.finfo(float).eps
+
+
 def canon_qd(q, d):
     """Point of P^3 x P^3 as a canonical real 8-vector (pivot-normalised groups)."""
     out = []
@@ -71,11 +74,14 @@ def test_ground_truth_is_a_positive_real_solution(scenes):
 def test_all_solutions_satisfy_the_equations(scenes):
     for s in scenes[:3]:
         res = solve_five_point(s.rays, seed=2)
-        assert res.residual.max() < 1e-12
+        # residuals of refined roots are rounding of 16-term sums of unit-size products
+        # (|M_i|_F = 1 in the reported residual, unit q and d; the raw M_i of unit rays are O(1))
+        assert res.residual.max() <= 64 * EPS
         e = coplanarity.coplanarity_errors(s.rays, res.q, res.d)
-        assert np.abs(e).max() < 1e-12
+        M = coplanarity.bilinear_matrices(s.rays)
+        assert np.abs(e).max() <= 64 * EPS * np.linalg.norm(M, axis=(1, 2)).max()
         qd = np.einsum("ki,ki->k", res.q, res.d)
-        assert np.abs(qd).max() < 1e-12
+        assert np.abs(qd).max() <= 16 * EPS
 
 
 def test_real_counts_are_multiples_of_four_and_duals_present():
@@ -103,7 +109,8 @@ def test_real_solutions_are_unit_and_consistent(scenes):
     assert np.allclose(np.abs(np.einsum("kij,kij->k", E, res.E[res.is_real].real)), 1)
     # epipolar constraint on the rays for every real solution
     r, l = scenes[0].rays.right, scenes[0].rays.left
-    assert np.abs(np.einsum("ni,kij,nj->kn", r, E, l)).max() < 1e-12
+    # unit rays, unit-Frobenius E: the epipolar errors are rounding of 9-term sums
+    assert np.abs(np.einsum("ni,kij,nj->kn", r, E, l)).max() <= 64 * EPS
 
 
 @pytest.mark.parametrize("mode", ["symmetric", "parameter"])
