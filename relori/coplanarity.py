@@ -110,7 +110,7 @@ def bilinear_matrices(rays) -> np.ndarray:
     l, r = rays.left, rays.right
     n = rays.n
     lr = np.einsum("ij,ij->i", l, r)
-    c = np.cross(l, r)
+    c = quat.cross(l, r)
     M = np.empty((n, 4, 4))
     M[:, 0, 0] = lr
     M[:, 0, 1:] = c
@@ -230,7 +230,7 @@ def triple_products(rays, q, b) -> np.ndarray:
     rays = _as_rays(rays)
     b = quat._as_array(b, "b", 3)
     lp = rotated_left(rays, q)
-    return np.einsum("...k,...nk->...n", b, np.cross(lp, rays.right))
+    return np.einsum("...k,...nk->...n", b, quat.cross(lp, rays.right))
 
 
 class ClosestApproach(NamedTuple):
@@ -306,22 +306,22 @@ def closest_approach(rays, q, b) -> ClosestApproach:
     b = _as_real(b, "b", 3)[..., None, :]
     lp = rotated_left(rays, q)
     r = rays.right
-    c = np.cross(lp, r)
+    c = quat.cross(lp, r)
     c2 = np.einsum("...k,...k->...", c, c)
     t = np.einsum("...k,...k->...", b, c)
     with np.errstate(divide="ignore", invalid="ignore"):
-        alpha = np.einsum("...k,...k->...", np.cross(b, r), c) / c2
-        beta = np.einsum("...k,...k->...", np.cross(b, lp), c) / c2
+        alpha = np.einsum("...k,...k->...", quat.cross(b, r), c) / c2
+        beta = np.einsum("...k,...k->...", quat.cross(b, lp), c) / c2
         gamma = t / c2
         distance = t / np.sqrt(c2)
     return ClosestApproach(alpha, beta, gamma, distance)
 
 
 def _weights(lp, r, b, sigma_l, sigma_r, sigma_0):
-    c = np.cross(lp, r)
+    c = quat.cross(lp, r)
     c2 = np.einsum("...k,...k->...", c, c)
-    a = np.einsum("...k,...k->...", np.cross(b, r), c)  # [c b r]
-    g = np.einsum("...k,...k->...", np.cross(b, lp), c)  # [c b l']
+    a = np.einsum("...k,...k->...", quat.cross(b, r), c)  # [c b r]
+    g = np.einsum("...k,...k->...", quat.cross(b, lp), c)  # [c b l']
     lp2 = np.einsum("...k,...k->...", lp, lp)
     r2 = np.einsum("...k,...k->...", r, r)
     sl = np.asarray(sigma_l, dtype=float)

@@ -494,8 +494,8 @@ class _IJCV:
     def linearise(prob, q, x):
         lp = quat.rotate(q[:, None, :], prob.rays.left)  # l'_i, IJCV (42)-(43)
         r = prob.rays.right[None]
-        c = np.cross(lp, r)  # IJCV (26)
-        dv = np.cross(lp, np.cross(r, x[:, None, :]))
+        c = quat.cross(lp, r)  # IJCV (26)
+        dv = quat.cross(lp, quat.cross(r, x[:, None, :]))
         t = np.einsum("mk,mnk->mn", x, c)
         return t, np.concatenate([c, dv], axis=-1)
 
@@ -1150,7 +1150,7 @@ def best_baseline(rays, q, weights=None) -> BaselineFit:
     rays = _as_rays(rays)
     q = quat.normalize(quat._as_array(q, "q", 4, allow_complex=False))
     lp = quat.rotate(q[..., None, :], rays.left)
-    c = np.cross(lp, rays.right)
+    c = quat.cross(lp, rays.right)
     w = np.ones(rays.n) if weights is None else np.asarray(weights, dtype=float)
     if w.shape[-1:] != (rays.n,) or not np.all(np.isfinite(w)) or np.any(w < 0):
         raise ValueError(f"weights must be finite, >= 0 and of shape (..., {rays.n})")
