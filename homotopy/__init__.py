@@ -3,9 +3,11 @@
 Polynomial homotopy continuation for square systems with variable groups:
 sparse batched systems, Bezout root bounds, total-degree and linear-product
 (m-homogeneous) start systems, the gamma-trick straight-line homotopy and
-parameter homotopies, a batched predictor-corrector tracker, the Cauchy
-endgame, path-jump detection and repair, mpmath polishing and Smale
-alpha-test certification.  Modules are listed in pipeline order.
+parameter homotopies, a compiled path tracker (C++17, in ``_core/``: the
+whole life of a path without the GIL, paths in lockstep and over threads;
+:mod:`homotopy.tracker` is its only door), the Cauchy endgame, path-jump
+detection and repair, mpmath polishing and Smale alpha-test certification.
+Modules are listed in pipeline order.
 
 Examples
 --------

@@ -1,19 +1,25 @@
-"""Homogenisation, affine patches and the straight-line (gamma-trick) homotopy.
+"""Homogenisation, patches and the straight-line (gamma-trick) homotopy.
 
 The tracker works in *working coordinates*: every group of variables is
 projective.  An affine group ``x_g`` gets a homogenising coordinate ``h_g``
 (a solution with ``h_g -> 0`` is at infinity); a projective group stays as it
-is.  Each group then gets a random complex affine patch ``a_g . x_g = 1``
-(Rev App. C: "m linear non-homogeneous equations, one in each subset of the
-variables"), so that paths diverging in affine space stay bounded.
+is.  The compiled tracker adds one *moving orthogonal patch* per group
+(``conj(x_g) . x_g = 1`` at the unit-norm predicted point of every step), so
+that paths diverging in affine space stay bounded without a fixed chart;
+random complex patches ``a_g . x_g = 1`` (Rev App. C: "m linear
+non-homogeneous equations, one in each subset of the variables") fix the
+scale of the start roots and of :meth:`StraightLineHomotopy.evaluate`.
 
 The homotopy from a start system ``G`` with known roots to the target ``F`` is
 
-``H(x, t) = [(1 - t) F(x) + t gamma G(x);  A x - 1]``,  t from 1 to 0,
+``H(x, t) = (1 - t) F(x) + t gamma G(x)``,  t from 1 to 0,
 
 with ``gamma`` random on the unit circle (the gamma trick: for all but
 finitely many ``gamma`` no path meets a singularity for ``t`` in (0, 1]).
 This is Rev App. C's ``lambda f + c (1 - lambda) g`` with ``t = 1 - lambda``.
+Every coefficient is affine in ``t``: the terms of ``F`` and ``G`` are merged
+into one list (:class:`HomotopyStructure`, compiled once per structure) with
+coefficients ``c(t) = a + t delta`` per instance, ``delta = gamma b - a``.
 
 A *parameter homotopy* (Morgan-Sommese coefficient-parameter continuation)
 between two members ``F(x; p0)`` and ``F(x; p1)`` of a family whose
@@ -24,7 +30,7 @@ with ``p(s) = (1 - s) p1 + s p0`` and ``s = t gamma / ((1 - t) + t gamma)``,
 a complex path in parameter space that avoids the discriminant.
 
 Everything here is batched over instances: coefficient arrays have a
-leading axis ``N`` and points the shape ``(N, P, n)``.
+leading axis ``N`` (or 1, shared) and points the shape ``(N, P, n)``.
 
 References
 ----------
