@@ -103,8 +103,9 @@ void run_parallel(const hc::Program& P, const hc::Settings& s, std::vector<hc::J
     nb::gil_scoped_release release;
     std::atomic<size_t> counter{0};
     const int n_jobs = static_cast<int>(jobs.size());
-    // no more workers than pairs of paths; four lanes per worker when each has many paths,
-    // two otherwise (fewer idle lanes at the end of a small batch; measured in studies/engine_speed.py)
+    // no more workers than pairs of paths; four lanes per worker when each has many paths
+    // (the cheapest per path step), two otherwise (as cheap per step, and fewer idle lanes
+    // at the end of a small batch)
     const int workers = std::max(1, std::min(threads, (n_jobs + 1) / 2));
     const int lanes = n_jobs >= 16 * workers ? 4 : 2;
     hc::parallel_for(workers, workers, [&](int, int) {

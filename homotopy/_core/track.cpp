@@ -721,14 +721,19 @@ class LaneEngine {
 
 }  // namespace
 
+namespace {
+template <int W>
+void run_with(const Program& P, const Settings& s, JobSource& jobs) {
+    LaneEngine<W> e(P, s);
+    e.run(jobs);
+}
+}  // namespace
+
 void run_jobs(const Program& P, const Settings& s, JobSource& jobs, int lanes) {
-    if (lanes <= 2) {
-        LaneEngine<2> e(P, s);
-        e.run(jobs);
-    } else {
-        LaneEngine<4> e(P, s);
-        e.run(jobs);
-    }
+    if (lanes <= 2)
+        run_with<2>(P, s, jobs);
+    else
+        run_with<4>(P, s, jobs);
 }
 
 }  // namespace hc
