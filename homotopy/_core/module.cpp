@@ -108,7 +108,7 @@ void run_parallel(const hc::Program& P, const hc::Settings& s, std::vector<hc::J
     // at the end of a small batch)
     const int workers = std::max(1, std::min(threads, (n_jobs + 1) / 2));
     const int lanes = n_jobs >= 16 * workers ? 4 : 2;
-    hc::parallel_for(workers, workers, [&](int, int) {
+    hc::Pool::run(workers, [&](int) {
         SharedJobs src(jobs, counter);
         hc::run_jobs(P, s, src, lanes);
     });

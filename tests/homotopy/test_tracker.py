@@ -566,3 +566,33 @@ def test_non_numeric_points_are_misuse():
         track_waypoints(h, bad, [1.0, 0.0])
     with pytest.raises(ValueError, match="x0"):
         track_waypoints(h, "not points", [1.0, 0.0])
+
+
+def test_concurrent_callers_and_forked_children_get_the_same_results():
+    """The worker pool is shared: Python threads calling at once, and a forked child (which
+    has none of the parent's threads), must still get every path, bit for bit."""
+    import os
+    import threading
+    hs = [five_point([k]) for k in range(4)]
+    ref = [track_waypoints(h, X0, [1.0, 0.0], threads=1).x for h, X0, _ in hs]
+    got = [None] * len(hs)
+
+    def work(k):
+        h, X0, _ = hs[k]
+        got[k] = track_waypoints(h, X0, [1.0, 0.0], threads=2).x
+
+    ts = [threading.Thread(target=work, args=(k,)) for k in range(len(hs))]
+    for t in ts:
+        t.start()
+    for t in ts:
+        t.join()
+    assert all(np.array_equal(g, r) for g, r in zip(got, ref))
+    if not hasattr(os, "fork"):
+        return
+    pid = os.fork()
+    if pid == 0:        # child: use the pool (created in the parent above) again
+        h, X0, _ = hs[0]
+        ok = np.array_equal(track_waypoints(h, X0, [1.0, 0.0], threads=2).x, ref[0])
+        os._exit(0 if ok else 3)
+    _, status = os.waitpid(pid, 0)
+    assert os.waitstatus_to_exitcode(status) == 0
