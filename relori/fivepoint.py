@@ -818,7 +818,6 @@ _EPS3 = np.zeros((3, 3, 3))                            # Levi-Civita symbol
 for (_i, _j, _k) in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
     _EPS3[_i, _j, _k], _EPS3[_j, _i, _k] = 1.0, -1.0
 _SKEW = np.ascontiguousarray(_EPS3.transpose(2, 0, 1).reshape(3, 9))   # b @ _SKEW = eps_ijk b_k
-_I3 = np.eye(3)
 
 
 @lru_cache(maxsize=None)
@@ -877,16 +876,15 @@ def _classify(out, L, Rr, Mn, mode, seed, certify, digits, real_tol, p):
     # [b r c] = (b.l') |r|^2 - (b.r)(r.l') and [b l' c] = (b.l')(r.l') - (b.r) |l'|^2
     # for the unit rays l' = R l and r; they are odd in b, so the better baseline sign is
     # the one with more positive distances (|b| = 1 for real solutions: q, d unit, d.q = 0)
-    Rreal = np.where(re, Rm.real, _I3)
+    # (computed for every path; only the real ones' counts are used)
     breal = bv.real[..., None, :]
     Lt, Rt = np.swapaxes(L, 1, 2)[:, None], np.swapaxes(Rr, 1, 2)[:, None]     # (N, 1, 3, 5)
-    lp = Rreal @ Lt                                                  # columns R l_a
+    lp = Rm.real @ Lt                                                # columns R l_a
     bl = (breal @ lp)[..., 0, :]                                     # b . l'  (N, P, 5)
     br = (breal @ Rt)[..., 0, :]                                     # b . r
     rl = (lp * Rt).sum(axis=-2)                                      # r . l'
-    alpha, beta = bl - br * rl, bl * rl - br
-    n_plus = (alpha > 0).sum(-1) + (beta > 0).sum(-1)
-    n_minus = (alpha < 0).sum(-1) + (beta < 0).sum(-1)
+    ab = np.concatenate([bl - br * rl, bl * rl - br], axis=-1)      # alpha, beta (up to |c|^2 > 0)
+    n_plus, n_minus = (ab > 0).sum(-1), (ab < 0).sum(-1)
     sgn = np.where(is_real & (n_minus > n_plus), -1.0, 1.0)[..., None]
     d, bv = d * sgn, bv * sgn
     is_pos = is_real & (np.maximum(n_plus, n_minus) == 10)
@@ -903,7 +901,7 @@ def _classify(out, L, Rr, Mn, mode, seed, certify, digits, real_tol, p):
         partner = np.where(np.take_along_axis(Dm, jmin[..., None], -1)[..., 0] < 1e-6, jmin, -1)
         factor = 1
     else:   # the second half of the paths are the swaps of the first
-        partner = np.broadcast_to((np.arange(P) + P // 2) % P, (N, P))
+        partner = _half_turn_partners(N, P)
         factor = 2
     n_inf = (status == _INF).sum(axis=1)
     n_failed = (~finite).sum(axis=1) - n_inf
@@ -949,6 +947,12 @@ def _essential(R, b, is_real):
     k = np.argmax(mag >= 0.5 * mag.max(axis=-1, keepdims=True), axis=-1)
     s = np.where(is_real, np.sign(E.real[_rows(N, P) + (k,)]), 1.0)
     return np.where(is_real[..., None], E.real * s[..., None] + 0j, E).reshape(R.shape)
+
+
+@lru_cache(maxsize=64)
+def _half_turn_partners(N, P):
+    """Path p's twisted-pair partner when the second half of the paths are the swaps of the first."""
+    return np.broadcast_to((np.arange(P) + P // 2) % P, (N, P))
 
 
 @lru_cache(maxsize=64)
