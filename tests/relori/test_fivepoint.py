@@ -113,15 +113,17 @@ def test_real_solutions_are_unit_and_consistent(scenes):
     assert np.abs(np.einsum("ni,kij,nj->kn", r, E, l)).max() <= 64 * EPS
 
 
-@pytest.mark.parametrize("mode", ["symmetric", "parameter"])
+@pytest.mark.parametrize("mode", ["symmetric", "linear_product"])
 def test_modes_agree_with_default(mode):
     for k in range(4):
-        rays = random_rays(5, rng=200 + k)
-        a = solve_five_point(rays, seed=k)
-        b = solve_five_point(rays, seed=k, mode=mode)
-        assert b.n_paths == 20
-        assert same_set(solution_set(a), solution_set(b))
-        assert a.n_real == b.n_real and a.n_positive == b.n_positive
+        for rays in (random_rays(5, rng=200 + k), synthetic_scene(5, rng=200 + k).rays):
+            a = solve_five_point(rays, seed=k)
+            b = solve_five_point(rays, seed=k, mode=mode)
+            assert a.mode == "parameter" and b.mode == mode
+            assert a.status == b.status == "ok" and a.n_paths == b.n_paths == 20
+            assert same_set(solution_set(a), solution_set(b))
+            assert a.n_real == b.n_real and a.n_positive == b.n_positive
+            assert (a.dual_index >= 0).all() and (b.dual_index >= 0).all()
 
 
 def test_batch_matches_single():
