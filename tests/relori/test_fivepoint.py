@@ -212,3 +212,47 @@ def test_ray_along_the_baseline_is_reported_degenerate():
     assert res.status == "degenerate" and res.message
     err = [quat.angle_between(q, s.q) for q in res.q[res.is_real].real]
     assert min(err) < 1e-6
+
+
+def test_stored_start_instance_is_generic_certified_and_reproducible():
+    from homotopy.certify import certify
+    from homotopy.jumps import projective_distance
+    from homotopy.start import normalize_to_patches
+    from relori import fivepoint as fp
+    B0, X, rep = fp._start_instance()
+    # an orthonormal basis of complex symmetric matrices (exactly symmetric: the swap symmetry)
+    assert np.abs(B0.conj().T @ B0 - np.eye(5)).max() <= 16 * EPS
+    M = B0.T.reshape(5, 4, 4)
+    assert np.array_equal(M, np.swapaxes(M, 1, 2))
+    # its 20 roots solve q^T M_k d = 0, q . d = 0 (unit q, d; unit-norm equations)
+    q, d = X[:, :4], X[:, 4:]
+    assert np.allclose(np.linalg.norm(q, axis=1), 1, rtol=0, atol=4 * EPS)
+    res = np.abs(np.einsum("pi,kij,pj->pk", q, M, d)).max()
+    assert res <= 64 * EPS and np.abs(np.einsum("pi,pi->p", q, d)).max() <= 16 * EPS
+    # distinct, closed under the swap, with one representative of each swap pair
+    G = ((0, 1, 2, 3), (4, 5, 6, 7))
+    D = projective_distance(X[:, None, :], X[None, :, :], G) + np.eye(20)
+    assert D.min() > 1e-3
+    S = projective_distance(X[:, None, :], fp._swap(X)[None, :, :], G)
+    assert (S.min(axis=1) <= 64 * EPS).all() and len(rep) == 10
+    assert S[rep][:, rep].min() > 1e-3           # no two representatives are swaps of each other
+    # certified: 20 distinct roots of a system with Bezout number 20 are all of them
+    f = five_point_system()
+    coef = np.concatenate([B0.T.reshape(80), np.full(4, 0.5)])
+    P = np.array([[0.5, 0.5, 0.5, 0.5, 0, 0, 0, 0], [0, 0, 0, 0, 0.5, -0.5, 0.5, 0.5]], dtype=complex)
+    c = certify(f, normalize_to_patches(X, G, P), coefficients=coef, patches=P)
+    assert c.proves_complete(20)
+    # and the documented procedure regenerates it (up to rounding and the order of the roots)
+    B1, X1, _ = fp._generate_start_instance(fp.START_SEED)
+    assert np.abs(B1 - B0).max() <= 64 * EPS
+    # both are polished roots: they agree to the forward error eps * cond of each root
+    Jq = np.einsum("kij,pj->pki", M, d)
+    Jd = np.einsum("kij,pi->pkj", M, q)
+    J = np.zeros((20, 8, 8), dtype=complex)
+    J[:, :5, :4], J[:, :5, 4:] = Jq, Jd
+    J[:, 5, :4], J[:, 5, 4:] = d, q
+    J[:, 6, :4], J[:, 7, 4:] = q.conj(), d.conj()
+    tol = 64 * EPS * np.linalg.cond(J)
+    D1 = projective_distance(X[:, None, :], X1[None, :, :], G)
+    assert (D1.min(axis=1) <= tol).all()
+    assert len(X1) == 20 and (D1 <= tol[:, None]).sum(axis=1).tolist() == [1] * 20
