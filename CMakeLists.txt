@@ -27,16 +27,31 @@ execute_process(
   OUTPUT_STRIP_TRAILING_WHITESPACE OUTPUT_VARIABLE nanobind_ROOT)
 find_package(nanobind CONFIG REQUIRED)
 
-nanobind_add_module(_core_ext NB_STATIC
+set(HC_SOURCES
   homotopy/_core/basis.cpp
   homotopy/_core/module.cpp
   homotopy/_core/program.cpp
   homotopy/_core/track.cpp)
-target_link_libraries(_core_ext PRIVATE Threads::Threads)
-if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
-  # portable optimisation only: no -march, no fast-math (IEEE semantics are relied on)
-  # -ffp-contract=off: every lane of a vector loop rounds like a scalar path (results do not
-  # depend on the lane, thread or batch that tracked a path)
-  target_compile_options(_core_ext PRIVATE -O3 -ffp-contract=off -Wall -Wextra ${HC_EXTRA_FLAGS})
+
+# hc_module(name isa [flags...]): the extension from the same sources for one instruction set.
+# -ffp-contract=off: every lane of a vector loop rounds like a scalar path, and both builds
+# compute the same operations in the same order, so results do not depend on the lane,
+# thread, batch or build that tracked a path.
+function(hc_module name isa)
+  nanobind_add_module(${name} NB_STATIC NB_DOMAIN ${name} ${HC_SOURCES})
+  target_compile_definitions(${name} PRIVATE HC_MODULE=${name} HC_ISA="${isa}")
+  target_link_libraries(${name} PRIVATE Threads::Threads)
+  if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+    # portable optimisation only: no fast-math (IEEE semantics are relied on)
+    target_compile_options(${name} PRIVATE -O3 -ffp-contract=off -Wall -Wextra ${ARGN} ${HC_EXTRA_FLAGS})
+  endif()
+  install(TARGETS ${name} LIBRARY DESTINATION homotopy)
+endfunction()
+
+hc_module(_core_ext baseline)
+# x86-64 CPUs with AVX2 (almost all since 2013) get a build with 256-bit vectors; the
+# tracker picks it at import time when the CPU supports it (homotopy/tracker.py)
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|amd64" AND CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang"
+   AND NOT HC_NO_AVX2)
+  hc_module(_core_ext_avx2 avx2 -mavx2)
 endif()
-install(TARGETS _core_ext LIBRARY DESTINATION homotopy)

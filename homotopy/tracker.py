@@ -53,7 +53,28 @@ from enum import IntEnum
 
 import numpy as np
 
-from . import _core_ext
+from . import _core_ext as _core_baseline
+
+
+def _select_core():
+    """The build of the core for this CPU: AVX2 where the CPU has it, else the baseline.
+
+    Both are compiled from the same sources with the same operations in the same
+    order (no fused multiply-add contraction), so they give the same results to
+    the last bit; ``RELORI_TRACKER_ISA=baseline`` in the environment forces the
+    baseline build.
+    """
+    want = os.environ.get("RELORI_TRACKER_ISA", "auto").lower()
+    if want in ("auto", "avx2") and _core_baseline.cpu_supports_avx2():
+        try:
+            from . import _core_ext_avx2
+            return _core_ext_avx2
+        except ImportError:     # not built for this platform
+            pass
+    return _core_baseline
+
+
+_core_ext = _select_core()
 
 __all__ = ["TrackerOptions", "TrackCode", "TrackState", "track", "track_waypoints", "refine",
            "aligned_basis", "DEFAULT", "CONSERVATIVE", "FAST", "PREDICTORS", "default_threads"]
@@ -135,9 +156,12 @@ class TrackerOptions:
             raise ValueError(f"predictor must be one of {sorted(PREDICTORS)}, got {self.predictor!r}")
 
     def _settings(self) -> "_core_ext.Settings":
-        s = _SETTINGS.get(self)
+        return self._settings_for(_core_ext)
+
+    def _settings_for(self, core):
+        s = _SETTINGS.get((self, core.isa))
         if s is None:
-            s = _core_ext.Settings()
+            s = core.Settings()
             for f in fields(self):
                 v = getattr(self, f.name)
                 if f.name == "predictor":
@@ -149,7 +173,7 @@ class TrackerOptions:
                 else:
                     setattr(s, f.name, float(v))
             if len(_SETTINGS) < 256:
-                _SETTINGS[self] = s
+                _SETTINGS[(self, core.isa)] = s
         return s
 
 

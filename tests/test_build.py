@@ -14,11 +14,46 @@ import homotopy.tracker as tracker
 
 
 def test_the_tracker_uses_the_built_extension():
-    assert tracker._core_ext is ext
-    assert ext.__file__.endswith(tuple(importlib.machinery.EXTENSION_SUFFIXES))
-    assert {"track", "refine", "coincidences", "aligned_basis", "Program", "Settings"} <= set(dir(ext))
+    core = tracker._core_ext
+    assert core is ext or (core.isa == "avx2" and ext.cpu_supports_avx2())
+    assert core.__file__.endswith(tuple(importlib.machinery.EXTENSION_SUFFIXES))
+    assert {"track", "refine", "coincidences", "aligned_basis", "Program", "Settings"} <= set(dir(core))
 
 
 def test_doctests_are_part_of_the_test_run():
     cfg = (pathlib.Path(__file__).parents[1] / "pyproject.toml").read_text()
     assert "--doctest-modules" in cfg and '"homotopy"' in cfg and '"relori"' in cfg
+
+
+def test_every_build_of_the_core_gives_the_same_bits():
+    """Where the CPU runs both the baseline and the AVX2 build, they track identically."""
+    import importlib
+
+    import numpy as np
+    import pytest
+
+    from relori import random_rays, synthetic_scene
+    from relori import fivepoint as fp
+    if not ext.cpu_supports_avx2():
+        pytest.skip("this CPU has no AVX2")
+    try:
+        wide = importlib.import_module("homotopy._core_ext_avx2")
+    except ImportError:
+        pytest.skip("no AVX2 build on this platform")
+    rays = [random_rays(5, rng=k) for k in range(6)] + [synthetic_scene(5, rng=k).rays for k in range(6)]
+    L = np.stack([r.left for r in rays])
+    R = np.stack([r.right for r in rays])
+    su = fp._setup("parameter", fp._parameters(L, R), None)
+    h = su.homotopy
+    out = []
+    for core in (ext, wide):
+        prog = core.Program(h.structure.exponents, h.structure.equation, h.n_equations, h.structure.group_of)
+        x = np.ascontiguousarray(np.broadcast_to(su.roots[None], (len(rays), 10, 8)), dtype=complex)
+        ints = np.zeros((len(rays), 10, 4), dtype=np.int32)
+        floats = np.zeros((len(rays), 10, 7))
+        core.track(prog, h.a, h.delta, x, np.array([1.0, 0.1, 0.0], dtype=complex),
+                   np.ones((len(rays), 10), dtype=np.uint8), tracker.DEFAULT._settings_for(core), 6,
+                   np.ascontiguousarray(su.quality, dtype=complex), np.empty(0, dtype=complex), ints, floats, 2)
+        out.append((x, ints, floats))
+    for a, b in zip(*out):
+        assert np.array_equal(a, b)

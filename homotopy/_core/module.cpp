@@ -88,6 +88,16 @@ hc::Program make_program(In<int64_t> exps, In<int64_t> eq, int m, In<int64_t> gr
     }
 }
 
+#ifndef HC_MODULE
+#define HC_MODULE _core_ext
+#define HC_ISA "baseline"
+#endif
+#if defined(__AVX2__)
+#define HC_WIDE 1
+#else
+#define HC_WIDE 0
+#endif
+
 // Jobs handed out to the worker threads in order (each path's result depends on the path alone).
 struct SharedJobs final : hc::JobSource {
     std::vector<hc::Job>& jobs;
@@ -104,10 +114,10 @@ void run_parallel(const hc::Program& P, const hc::Settings& s, std::vector<hc::J
     std::atomic<size_t> counter{0};
     const int n_jobs = static_cast<int>(jobs.size());
     // no more workers than pairs of paths; four lanes per worker when each has many paths
-    // (the cheapest per path step), two otherwise (as cheap per step, and fewer idle lanes
-    // at the end of a small batch)
+    // (the cheapest per path step), two otherwise (as cheap per step with 128-bit vectors,
+    // and fewer idle lanes at the end of a small batch); with 256-bit vectors always four
     const int workers = std::max(1, std::min(threads, (n_jobs + 1) / 2));
-    const int lanes = n_jobs >= 16 * workers ? 4 : 2;
+    const int lanes = (n_jobs >= 16 * workers || HC_WIDE) ? 4 : 2;
     hc::Pool::run(workers, [&](int) {
         SharedJobs src(jobs, counter);
         hc::run_jobs(P, s, src, lanes);
@@ -314,8 +324,18 @@ void aligned_basis(In<cplx> V, In<cplx> B0, Buf<cplx> out, Buf<uint8_t> ok) {
 
 }  // namespace
 
-NB_MODULE(_core_ext, m) {
+bool cpu_supports_avx2() {
+#if (defined(__x86_64__) || defined(__i386__)) && (defined(__GNUC__) || defined(__clang__))
+    return __builtin_cpu_supports("avx2");
+#else
+    return false;
+#endif
+}
+
+NB_MODULE(HC_MODULE, m) {
     m.doc() = "The compiled tracking core of homotopy (use homotopy.tracker, not this module).";
+    m.attr("isa") = HC_ISA;
+    m.def("cpu_supports_avx2", &cpu_supports_avx2);
     // compiled programs live in module-level caches until the interpreter exits
     nb::set_leak_warnings(false);
 
