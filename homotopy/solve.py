@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .bezout import multihomogeneous_bezout_number, total_degree_bezout_number
-from .endgame import EndgameOptions, cauchy_endgame
+from .endgame import EndgameOptions, EndgameResult, cauchy_endgame
 from .homotopy import StraightLineHomotopy, homogenize, random_gamma, random_patches
 from .jumps import duplicate_tolerance, find_jumps, projective_distance
 from .result import STATUS_CODES, PathStatus, SolveResult
@@ -143,11 +143,18 @@ def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None):
     N, P, n = X0.shape
     te = endgame.start_radius
     th = opts.threads
-    st = track_waypoints(h, X0, [1.0, te, 0.0], tracker, active=active,
-                         refine_iterations=opts.refine_iterations, quality=quality, keep_waypoints=True,
-                         threads=th)
+    # Without affine groups nothing goes to infinity, and the endgame (from t_e) is for the
+    # rare singular endpoints: track straight to 0 and re-track those paths to t_e.  With
+    # affine groups keep the point at t_e of every path (the valuation test needs it too).
+    checkpoint = infinity is not None
+    st = track_waypoints(h, X0, [1.0, te, 0.0] if checkpoint else [1.0, 0.0], tracker, active=active,
+                         refine_iterations=opts.refine_iterations, quality=quality,
+                         keep_waypoints=checkpoint, threads=th)
     reached = st.code == TrackCode.REACHED
-    reached1 = active & (reached | (st.segment >= 1))        # made it to t_e
+    if checkpoint:
+        reached1 = active & (reached | (st.segment >= 1))    # made it to t_e
+    else:
+        reached1 = active & (reached | (np.abs(st.t) <= te))
     x, res, cond = st.x, st.residual, st.condition
     good = reached & _nonsingular(res, cond, st.newton_step, opts)
     steps = (st.accepted + st.rejected).astype(np.int64)
@@ -155,14 +162,21 @@ def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None):
         return dict(x=x, status=np.full((N, P), _SUCCESS, dtype=np.int64), residual=res, condition=cond,
                     winding=np.ones((N, P), dtype=np.int64), accepted=st.accepted.astype(np.int64),
                     rejected=st.rejected.astype(np.int64), steps=steps)
-    x_te = st.x_waypoints[:, :, 1]
+    if checkpoint:
+        x_te = st.x_waypoints[:, :, 1]
+    else:
+        redo = active & ~good
+        s1 = track_waypoints(h, X0, [1.0, te], tracker, active=redo, threads=th)
+        steps = steps + s1.accepted + s1.rejected
+        reached1 = redo & (s1.code == TrackCode.REACHED) | (reached1 & good)
+        x_te = s1.x
     status = np.full((N, P), _FAILED, dtype=np.int64)
     status[good] = _SUCCESS
     winding = good.astype(np.int64)
     # endgame for the rest that made it to t_e
     eg = reached1 & ~good
     if eg.any():
-        E = cauchy_endgame(h, x_te, eg, endgame, tracker, threads=th)
+        E = _endgame_where_needed(h, x_te, eg, endgame, tracker, th)
         steps = steps + E.steps
         ok_e = eg & E.converged
         xe, rese, conde, _ = refine(h, E.x, 0.0, iterations=0, mask=ok_e, quality=quality, threads=th)
@@ -206,6 +220,23 @@ def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None):
         status[inf] = _AT_INFINITY
     return dict(x=x, status=status, residual=res, condition=cond, winding=winding,
                 accepted=st.accepted.astype(np.int64), rejected=st.rejected.astype(np.int64), steps=steps)
+
+
+def _endgame_where_needed(h, x_te, eg, endgame, tracker, threads):
+    """The Cauchy endgame on the instances with a path that needs it (the arrays of the others
+    are not touched), scattered back to the whole batch."""
+    inst = np.nonzero(eg.any(axis=1))[0]
+    N, P = eg.shape
+    sub = h if len(inst) == N else h.select(inst)
+    E = cauchy_endgame(sub, x_te[inst], eg[inst], endgame, tracker, threads=threads)
+    if len(inst) == N:
+        return E
+    full = EndgameResult(x=np.array(x_te, copy=True), winding=np.zeros((N, P), dtype=np.int64),
+                         converged=np.zeros((N, P), dtype=bool), accuracy=np.full((N, P), np.inf),
+                         radius=np.full((N, P), endgame.start_radius), steps=np.zeros((N, P), dtype=np.int64))
+    for k in ("x", "winding", "converged", "accuracy", "radius", "steps"):
+        getattr(full, k)[inst] = getattr(E, k)
+    return full
 
 
 def _absorb_into_singular(out, groups, tol):
