@@ -2,8 +2,9 @@
 
 The numbers asserted are the ones a broken solver or a broken comparison
 would change: the reference finds all 20 solutions, DEFAULT + repair misses
-none and is never silently wrong, repair costs no fewer evaluations than no
-repair, and the peers (when installed) return our real essential matrices.
+none and is never silently wrong, repair costs no fewer tracker steps than the
+first pass alone, and the peers (when installed) return our real essential
+matrices.
 """
 
 import numpy as np
@@ -19,16 +20,17 @@ def _common_args(tmp_path):
 
 
 def test_path_jumping_smoke(tmp_path):
-    r = path_jumping.main(["--n", "2", "--chunk", "2", "--settings", "DEFAULT,newton1"]
+    r = path_jumping.main(["--n", "2", "--chunk", "2", "--settings", "DEFAULT,loosest"]
                           + _common_args(tmp_path))
     md = (tmp_path / "path_jumping.md").read_text()
     assert HEADER in md and "## Tracker sweep" in md
-    assert r["n"] == 2 and r["settings"] == ["DEFAULT", "newton1"]
+    assert r["n"] == 2 and r["settings"] == ["DEFAULT", "loosest"]
     assert r["ref_distinct"] == [20, 20]
     assert r["short_rep"]["DEFAULT"] == r["miss_rep"]["DEFAULT"] == 0
     assert all(v == 0 for v in r["silent_rep"].values())
+    assert all(v == 0 for v in r["silent_norep"].values())
     for k in r["settings"]:
-        assert r["points_rep"][k] >= r["points_norep"][k] > 0
+        assert r["steps_rep"][k] >= r["steps_norep"][k] > 0
         assert r["cpu_rep"][k] > 0 and r["cpu_norep"][k] > 0
     assert not (tmp_path / "path_jumping.png").exists()
 
@@ -42,7 +44,12 @@ def test_path_jumping_helpers():
     assert path_jumping.n_found(M, M[::-1]).all()
     assert path_jumping.n_distinct(np.concatenate([M, M[:3]])) == 20
     assert path_jumping.n_found(M, M[:5]).sum() == 5
-    assert set(path_jumping.KEYS) >= {"DEFAULT", "CONSERVATIVE", "FAST"}
+    assert set(path_jumping.KEYS) >= {"DEFAULT", "CONSERVATIVE", "FAST", "loosest"}
+    assert path_jumping.marked_paths(res, "parameter") == 0 and res.n_steps > 0
+    # the first-pass run re-tracks the suspected paths for one step (which marks them)
+    assert path_jumping.first_pass_only(path_jumping.DEFAULT).retrack.max_steps == 1
+    assert path_jumping.describe(path_jumping.DEFAULT) == "as DEFAULT"
+    assert "predictor euler" in dict((s["key"], s["label"]) for s in path_jumping.SETTINGS)["euler"]
 
 
 def test_performance_smoke(tmp_path):
@@ -52,8 +59,13 @@ def test_performance_smoke(tmp_path):
     assert HEADER in md and "## Agreement of the real essential matrices" in md
     assert r["ours_truth"] == r["n_agree"] == 3
     assert all(v == 2 for v in r["single_ok"].values()) and all(v == 2 for v in r["batch_ok"].values())
-    assert {"default", "symmetric", "parameter", "refine", "global_search"} <= set(r["single_median"])
+    ours = {m + s for m in ("parameter", "symmetric", "linear_product") for s in ("", "_t1")}
+    assert set(r["single_ok"]) == set(r["batch_ok"]) == ours
+    assert ours | {"refine", "global_search"} <= set(r["single_median"])
     assert all(0 < v < 10 for v in r["single_median"].values())
+    assert all(r["single_median"][k] <= r["single_p90"][k] for k in r["single_median"])
+    assert "<= 500.0 µs on 2 cores" in md and "<= 800.0 µs on 2 cores" in md
+    assert all(v == 0 for kind in r["missed"].values() for v in kind.values())
     if "opencv" in r["peers"]:
         a = r["agreement"]["scene"]["cv_ransac"]
         assert a["truth"] == 3 and a["theirs_in_ours"] == a["n_theirs"] > 0
@@ -61,6 +73,7 @@ def test_performance_smoke(tmp_path):
         assert "not installed" in md.lower() or "skipped" in md
     if "poselib" in r["peers"]:
         assert r["agreement"]["scene"]["pl_essential"]["truth"] >= 2
+        assert r["poselib_ratio"] > 0 and "<= 40x" in md
 
 
 def test_performance_conventions():
@@ -69,8 +82,10 @@ def test_performance_conventions():
     L, R, scene = performance.scene_instance(0, 4, 0)
     Et = performance.true_essential(scene)
     assert performance.solution_residual(Et[None], L, R)[0] < 1e-12
-    res = solve_five_point(L, R, seed=0)
-    assert performance.e_distance(Et[None], performance.ours_real_E(res)).min() < 1e-9
+    for mode in performance.MODES:
+        for threads in (None, 1):
+            res = solve_five_point(L, R, seed=0, mode=mode, threads=threads)
+            assert performance.e_distance(Et[None], performance.ours_real_E(res)).min() < 1e-9
     avail = performance.peers()
     if "poselib" in avail:
         Rs, ts = performance._pl_poses(avail["poselib"][0], L, R)
@@ -90,3 +105,4 @@ def test_peers_missing_are_skipped(monkeypatch, tmp_path):
     md = (tmp_path / "performance.md").read_text()
     assert r["peers"] == [] and "not installed" in md
     assert all(m not in r["single_median"] for m in ("cv_ransac", "pl_essential"))
+    assert r["poselib_ratio"] is None and "not judged (skipped)" in md and r["missed"] == {"scene": {}, "random": {}}
