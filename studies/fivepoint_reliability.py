@@ -1,35 +1,60 @@
-"""Reliability and speed of the five-point solver (issue 4's figures).
+"""Reliability and throughput of the five-point solver on the compiled tracker.
 
-Measured, all in one run:
+The targets are those of the issue "A compiled tracking core: the five-point
+solver under half a millisecond": batches at >= 2,000 instances/s on one core
+and >= 3,500/s on both; at scale (10^5 random-ray instances, 10^4 synthetic
+scenes) 100% with 20 distinct non-singular roots after repair, no silent miss
+against an independent check, real counts multiples of 4, and 10^4 instances
+certified complete.  Measured, all in one run:
 
 (a) over ``--n`` instances with totally random ray directions
-    (``random_rays(5)``), solved with ``solve_five_point_batch`` in chunks
-    of ``--chunk`` spread over ``--workers`` processes: the fraction with 20
-    distinct finite non-singular solutions on the first pass
-    (``first_pass_distinct == 20``) and after re-tracking
-    (``n_finite - n_singular == 20`` and ``status == "ok"``), jumps
-    detected / repaired, the distribution of ``n_real`` (multiples of 4,
-    IJCV §9.3) and every instance still incomplete (never silent); the same
-    over ``--n-scenes`` noise-free synthetic scenes (``synthetic_scene(5)``),
-    with the fraction whose ground truth (``scene.q`` up to sign, rotation
-    angle < 1e-6) is among the positive real solutions;
-(b) over ``--n-certify`` instances: the fraction proved complete by
-    ``solve_five_point(..., certify=True)`` (``complete``);
-(c) timing, in the main process with nothing else of this study running:
-    median time per instance for each mode (default, symmetric, parameter),
-    one instance at a time (``--n-single`` each) and in batches of
-    ``--batch`` (instances/s, paths/s with the number of tracked paths), and
-    with ``--workers W > 1`` the batch split over W processes at once;
-    against the issue's targets (single <= 5 ms median, batched >= 1,000
-    instances/s) and the reference figures it quotes (Bertini 2 through
-    Python 300-400 ms, a closed-form real-only solver about 20 µs), as
-    ratios; and a cProfile split (homotopy evaluation, linear solves,
-    classification, ...) of a few single solves and of one batch.
+    (``random_rays(5)``) and ``--n-scenes`` noise-free synthetic scenes
+    (``synthetic_scene(5)``), solved in the default mode (``"parameter"``)
+    with ``solve_five_point_batch(..., threads=1)`` in chunks of ``--chunk``
+    spread over ``--workers`` processes: the fraction with 20 distinct finite
+    non-singular solutions on the first pass (``first_pass_distinct == 20``)
+    and after repair (``n_finite - n_singular == 20`` and ``status ==
+    "ok"``), jumps detected / repaired, tracker steps, the distribution of
+    ``n_real`` (multiples of 4, IJCV §9.3), on the scenes whether the ground
+    truth (``scene.q`` up to sign, angle < 1e-6) is among the positive
+    solutions, and every incomplete instance (never silent).  The study also
+    recomputes, for every instance reported ok, that no two of its 20 roots
+    lie within the matching tolerance below of each other;
+(b) the independent check: every ``--check-every``-th instance of each kind,
+    and every instance that needed repair (fewer than 20 distinct
+    non-singular roots on the first pass, or a jump detected) or is not ok,
+    re-solved with ``mode="linear_product"`` (20 paths from a random
+    linear-product start, its own gamma) and a conservative tracker
+    (``SolverOptions(tracker=homotopy.CONSERVATIVE)``); the two root sets are
+    compared as points of P^3 x P^3 (``homotopy.jumps.projective_distance``
+    of ``(q, d)``, which is free of scale and phase per group), two roots
+    matching when their distance is below ``64 eps (cond_a + cond_b)``
+    (rounding times the two condition numbers; the library's attainable
+    accuracy of a Newton-refined root is ``64 eps cond``).  A *silent miss* is
+    an instance reported ok whose root set differs from the check's (a root
+    of the check lacking, or one of ours not among the check's); real
+    classifications of matched roots are compared too;
+(c) certification, the other independent check: the first ``--n-certify``
+    random-ray instances of (a) are solved with ``certify=True`` (Smale's
+    alpha test in exact arithmetic; 20 certified distinct roots of a system
+    with 2-homogeneous Bezout number 20 prove the set complete:
+    ``complete``), with the process CPU time per instance;
+(d) throughput, in the main process after the parallel parts: batches of
+    ``--batch`` instances in each mode on one core (one process,
+    ``threads=1``), on two cores in one process (``threads=2``) and in
+    ``--processes`` processes with one thread each started together (the
+    throughput over the window from the first start to the last end);
+    ``--reps`` repetitions of each for the default mode (the median is
+    judged); one instance at a time (``--n-single`` per mode) with the
+    default threads (every core of the process) and with ``threads=1``; and
+    the split of the time between the compiled tracker, the Python pipeline
+    and the classification (``FivePointResult.timings`` and cProfile).
 
 Usage::
 
-    python -m studies.fivepoint_reliability [--n 10000] [--n-scenes 2000] [--n-certify 1000]
-        [--n-single 100] [--batch 1000] [--seed 0] [--workers 2]
+    python -m studies.fivepoint_reliability [--n 100000] [--n-scenes 10000] [--n-certify 10000]
+        [--check-every 50] [--chunk 1000] [--batch 5000] [--reps 3] [--processes 2]
+        [--n-single 200] [--seed 0] [--workers 2]
 """
 
 from __future__ import annotations
@@ -37,40 +62,57 @@ from __future__ import annotations
 import sys
 import time
 from collections import Counter
+from functools import lru_cache
 
 import numpy as np
 
+import homotopy
+from homotopy import SolverOptions
+from homotopy.jumps import projective_distance
 from relori import quaternion as quat
 from relori import random_rays, solve_five_point, solve_five_point_batch, synthetic_scene
 
 from ._common import (Progress, child_seed, fraction_cell, int_seed, machine_description,
-                      markdown_table, median_ci, make_parser, new_figure, parallel_note,
-                      profile_fractions, run_tasks, save_figure, write_report)
+                      markdown_table, median_ci, make_parser, new_figure, profile_fractions,
+                      run_tasks, save_figure, wilson, write_report)
 
 NAME = "fivepoint_reliability"
-MODES = ("default", "symmetric", "parameter")
-TRACKED = {"default": 20, "symmetric": 10, "parameter": 10}   # paths tracked per instance
-TARGET_SINGLE = 5e-3          # s, issue 4
-TARGET_BATCH = 1000.0         # instances/s, issue 4
-BERTINI = (0.300, 0.400)      # s per instance, quoted by issue 4
-CLOSED_FORM = 20e-6           # s per instance, quoted by issue 4
+MODES = ("parameter", "symmetric", "linear_product")
+DEFAULT_MODE = "parameter"
+TRACKED = {"parameter": 10, "symmetric": 10, "linear_product": 20}   # paths tracked per instance
+TARGET_ONE_CORE = 2000.0      # instances/s, one process, threads=1
+TARGET_TWO_CORES = 3500.0     # instances/s, both cores
+TARGET_N_RANDOM = 100_000     # the issue's sizes
+TARGET_N_SCENES = 10_000
+TARGET_N_CERTIFY = 10_000
 GT_TOL = 1e-6                 # rad
-CERT_CHUNK = 50
+EPS = np.finfo(float).eps
+MATCH_FACTOR = 64.0           # roots match below MATCH_FACTOR * eps * (cond_a + cond_b)
+GROUPS = ((0, 1, 2, 3), (4, 5, 6, 7))
+THREADS = 1                   # compiled-tracker threads in the worker processes
+CHECK_OPTIONS = SolverOptions(tracker=homotopy.CONSERVATIVE)
+CHECK_MODE = "linear_product"
 # seed streams: instance rays / scenes, then solver seeds
-_RANDOM, _SCENE, _CERT, _SINGLE, _BATCH = range(5)
-_SOLVE_RANDOM, _SOLVE_SCENE, _SOLVE_CERT, _SOLVE_SINGLE, _SOLVE_BATCH = range(10, 15)
+_RANDOM, _SCENE, _SINGLE, _BATCH = 0, 1, 3, 4
+_SOLVE_RANDOM, _SOLVE_SCENE, _SOLVE_SINGLE, _SOLVE_BATCH = 10, 11, 13, 14
+_CHECK_RANDOM, _CHECK_SCENE, _CHECK_RETRY = 20, 21, 22
+KIND_LABEL = {"random": "random rays", "scene": "synthetic scenes"}
 
 
 # --------------------------------------------------------------------------- instances
 def instance(kind: str, seed: int, i: int):
-    """Rays (left, right) of instance ``i`` and the true ``q`` (scenes) or None."""
+    """Rays (left, right) of instance ``i`` and the true ``q`` (scenes) or None.
+
+    ``kind`` is ``"random"`` or ``"scene"`` (parts a-c), ``"single"`` or
+    ``"batch"`` (the timing instances, random rays).
+    """
     if kind == "random":
         r = random_rays(5, rng=child_seed(seed, _RANDOM, i))
         return r.left, r.right, None
     if kind == "scene":
         s = synthetic_scene(5, rng=child_seed(seed, _SCENE, i))
         return s.rays.left, s.rays.right, s.q
-    stream = {"certify": _CERT, "single": _SINGLE, "batch": _BATCH}[kind]
+    stream = {"single": _SINGLE, "batch": _BATCH}[kind]
     r = random_rays(5, rng=child_seed(seed, stream, i))
     return r.left, r.right, None
 
@@ -85,6 +127,11 @@ def is_complete(res) -> bool:
     return res.n_finite - res.n_singular == 20 and res.status == "ok"
 
 
+def needed_repair(res) -> bool:
+    """The first pass left fewer than 20 distinct non-singular roots or a jump was detected."""
+    return (res.first_pass_distinct or 0) < 20 or res.jumps_detected > 0
+
+
 def _gt_angle(res, q_true):
     """Smallest rotation angle between the true q and the positive (else real) solutions."""
     out = {}
@@ -94,23 +141,120 @@ def _gt_angle(res, q_true):
     return out
 
 
-# --------------------------------------------------------------------------- part (a)
-def reliability_chunk(kind, seed, c, lo, hi):
-    """Solve instances [lo, hi) of ``kind`` in one batch; counts and the incomplete ones."""
+# --------------------------------------------------------------------------- root sets
+def root_points(res):
+    """The non-singular finite roots of a result: points ``(q, d)`` (k, 8), condition (k,), real (k,)."""
+    m = ~res.is_singular
+    return np.concatenate([res.q[m], res.d[m]], axis=1), res.condition[m], res.is_real[m]
+
+
+def match_tolerance(cond_a, cond_b):
+    """``64 eps (cond_a + cond_b)`` (broadcast): two roots closer than this are the same root."""
+    return MATCH_FACTOR * EPS * (np.asarray(cond_a, dtype=float) + np.asarray(cond_b, dtype=float))
+
+
+def compare_roots(ours, check):
+    """Compare two root sets ``(X, cond, is_real)`` (as from :func:`root_points`).
+
+    Returns a dict: ``missing`` (roots of the check with none of ours within
+    the tolerance), ``extra`` (ours with none of the check's), ``ambiguous``
+    (roots matching more than one of the other set), ``real_differs``
+    (matched pairs classified real in one set only), ``same`` (none of
+    these), ``worst_match`` (largest distance / tolerance over the matched
+    pairs) and ``nearest_other`` (smallest distance / tolerance between a
+    root of ours and a check root it does not match).
+    """
+    (X, cx, rx), (Y, cy, ry) = ours, check
+    if not len(X) or not len(Y):
+        return dict(missing=len(Y), extra=len(X), ambiguous=0, real_differs=0,
+                    same=len(X) == len(Y) == 0, worst_match=np.nan, nearest_other=np.inf)
+    D = projective_distance(X[:, None, :], Y[None, :, :], GROUPS)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = D / match_tolerance(cx[:, None], cy[None, :])
+    hit = ratio < 1.0
+    missing = int((~hit.any(axis=0)).sum())
+    extra = int((~hit.any(axis=1)).sum())
+    ambiguous = int((hit.sum(axis=0) > 1).sum() + (hit.sum(axis=1) > 1).sum())
+    i, j = np.nonzero(hit)
+    real_differs = int(np.sum(rx[i] != ry[j]))
+    worst = float(ratio[hit].max()) if hit.any() else np.nan
+    other = float(ratio[~hit].min()) if (~hit).any() else np.inf
+    return dict(missing=missing, extra=extra, ambiguous=ambiguous, real_differs=real_differs,
+                same=missing == extra == ambiguous == real_differs == 0, worst_match=worst,
+                nearest_other=other)
+
+
+def separation(results):
+    """Per result with 20 non-singular roots: the smallest distance between two of its roots
+    divided by their matching tolerance, and the absolute distance (arrays; NaN for others)."""
+    rel = np.full(len(results), np.nan)
+    ab = np.full(len(results), np.nan)
+    idx = [k for k, r in enumerate(results) if r.n_finite - r.n_singular == 20]
+    if not idx:
+        return rel, ab
+    pts = [root_points(results[k]) for k in idx]
+    X = np.stack([p[0] for p in pts])                                 # (M, 20, 8)
+    C = np.stack([p[1] for p in pts])                                 # (M, 20)
+    D = projective_distance(X[:, :, None, :], X[:, None, :, :], GROUPS)
+    off = ~np.eye(20, dtype=bool)[None]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        R = D / match_tolerance(C[:, :, None], C[:, None, :])
+    rel[idx] = np.where(off, R, np.inf).min(axis=(1, 2))
+    ab[idx] = np.where(off, D, np.inf).min(axis=(1, 2))
+    return rel, ab
+
+
+def _check_solve(L, R, rng):
+    return solve_five_point_batch(L, R, seed=rng, mode=CHECK_MODE, options=CHECK_OPTIONS, threads=THREADS)
+
+
+# --------------------------------------------------------------------------- parts (a)-(c)
+def _empty_tally():
+    return dict(n=0, first=0, ok=0, jd=0, jr=0, repaired=0, steps=0, n_real=[], incomplete=[], gt=0,
+                gt_real=0, gt_miss=[], coinciding=0, min_sep=np.inf, min_sep_abs=np.inf, max_cond=0.0,
+                checked=0, checked_sampled=0, checked_repair=0, checked_notok=0, check_same=0,
+                silent=[], differs=[], inconclusive=[], worst_match=0.0, nearest_other=np.inf,
+                real_differs=0, cert_n=0, cert_complete=0, cert_ok=0, cert_real_agree=0,
+                cert_cpu=0.0, cert_not_complete=[])
+
+
+def reliability_chunk(kind, seed, c, lo, hi, n_certify=0, check_every=50):
+    """Solve instances [lo, hi) of ``kind`` in one batch (the first ``n_certify`` random-ray
+    instances with certification), check the selected ones independently; counts and lists."""
     L, R, Q = _rays(kind, seed, lo, hi)
     stream = _SOLVE_RANDOM if kind == "random" else _SOLVE_SCENE
-    res = solve_five_point_batch(L, R, seed=np.random.default_rng(child_seed(seed, stream, c)))
-    d = dict(n=hi - lo, first=0, ok=0, jd=0, jr=0, n_real=[], incomplete=[], gt=0, gt_real=0,
-             gt_miss=[])
+    rng = np.random.default_rng(child_seed(seed, stream, c))
+    n_cert = max(0, min(hi, n_certify) - lo) if kind == "random" else 0
+    res, cpu = [], 0.0
+    if n_cert:
+        t = time.process_time()
+        res += solve_five_point_batch(L[:n_cert], R[:n_cert], seed=rng, certify=True, threads=THREADS)
+        cpu = time.process_time() - t
+    if n_cert < hi - lo:
+        res += solve_five_point_batch(L[n_cert:], R[n_cert:], seed=rng, threads=THREADS)
+    d = _empty_tally()
+    d["n"] = hi - lo
+    d["cert_cpu"] = cpu
+    rel, ab = separation(res)
+    sel = []
     for k, r in enumerate(res):
         i = lo + k
-        d["first"] += r.first_pass_distinct == 20
         ok = is_complete(r)
+        rep = needed_repair(r)
+        d["first"] += r.first_pass_distinct == 20
         d["ok"] += ok
         d["jd"] += r.jumps_detected
         d["jr"] += r.jumps_repaired
+        d["repaired"] += rep
+        d["steps"] += r.n_steps
         d["n_real"].append(r.n_real)
-        if not ok:
+        if r.n_finite:
+            d["max_cond"] = max(d["max_cond"], float(np.max(r.condition[~r.is_singular], initial=0.0)))
+        if ok:
+            d["coinciding"] += bool(rel[k] < 1.0)
+            d["min_sep"] = min(d["min_sep"], float(rel[k]))
+            d["min_sep_abs"] = min(d["min_sep_abs"], float(ab[k]))
+        else:
             d["incomplete"].append(dict(i=i, chunk=c, message=r.message, first=r.first_pass_distinct,
                                         n_finite=r.n_finite, n_singular=r.n_singular))
         if Q[k] is not None:
@@ -120,132 +264,261 @@ def reliability_chunk(kind, seed, c, lo, hi):
             if a["positive"] >= GT_TOL:
                 d["gt_miss"].append(dict(i=i, positive=a["positive"], real=a["real"], n_real=r.n_real,
                                          n_positive=r.n_positive, ok=ok))
+        if k < n_cert:
+            d["cert_n"] += 1
+            d["cert_complete"] += r.complete is True
+            d["cert_ok"] += ok
+            d["cert_real_agree"] += int(np.sum(r.certified_real)) == r.n_real
+            if r.complete is not True:
+                d["cert_not_complete"].append(dict(i=i, certified=int(np.sum(r.certified)),
+                                                   n_finite=r.n_finite, message=r.message or "ok"))
+        sampled = i % check_every == 0
+        if sampled or rep or not ok:
+            sel.append(k)
+            d["checked_sampled"] += sampled
+            d["checked_repair"] += rep
+            d["checked_notok"] += not ok
+    # (b) the independent check of the selected instances, as one batch per chunk
+    if sel:
+        cs = _CHECK_RANDOM if kind == "random" else _CHECK_SCENE
+        chk = _check_solve(L[sel], R[sel], np.random.default_rng(child_seed(seed, cs, c)))
+        for k, ck in zip(sel, chk):
+            i = lo + k
+            r = res[k]
+            if not is_complete(ck):      # one retry with another start system and gamma
+                ck = _check_solve(L[k:k + 1], R[k:k + 1], np.random.default_rng(
+                    child_seed(seed, _CHECK_RETRY, 0 if kind == "random" else 1, i)))[0]
+            d["checked"] += 1
+            ok = is_complete(r)
+            if not is_complete(ck):
+                d["inconclusive"].append(dict(i=i, ours="ok" if ok else r.message, check=ck.message))
+                continue
+            cmp = compare_roots(root_points(r), root_points(ck))
+            d["check_same"] += cmp["same"]
+            d["real_differs"] += cmp["real_differs"] > 0
+            if np.isfinite(cmp["worst_match"]):
+                d["worst_match"] = max(d["worst_match"], cmp["worst_match"])
+            d["nearest_other"] = min(d["nearest_other"], cmp["nearest_other"])
+            if not cmp["same"]:
+                entry = dict(i=i, ok=ok, missing=cmp["missing"], extra=cmp["extra"],
+                             ambiguous=cmp["ambiguous"], real_differs=cmp["real_differs"],
+                             message=r.message or "ok", n_real=r.n_real, check_n_real=ck.n_real)
+                d["differs"].append(entry)
+                if ok:
+                    d["silent"].append(entry)
+            for m in d["incomplete"]:
+                if m["i"] == i:
+                    m["check_missing"] = cmp["missing"]
     return d
 
 
-def part_reliability(kind, seed, n, chunk, workers, quiet):
-    tasks = [(kind, seed, c, lo, min(lo + chunk, n)) for c, lo in enumerate(range(0, n, chunk))]
+def part_reliability(kind, seed, n, chunk, workers, quiet, n_certify=0, check_every=50):
+    """Part (a)-(c) for ``n`` instances of ``kind``; the counts do not depend on ``workers``."""
+    tasks = [(kind, seed, c, lo, min(lo + chunk, n), n_certify, check_every)
+             for c, lo in enumerate(range(0, n, chunk))]
     prog = Progress(f"{kind} instances, {len(tasks)} chunks of {chunk}", len(tasks), enabled=not quiet)
     t = time.perf_counter()
     parts = run_tasks(reliability_chunk, tasks, workers, prog)
     prog.close()
-    tot = dict(n=0, first=0, ok=0, jd=0, jr=0, n_real=[], incomplete=[], gt=0, gt_real=0, gt_miss=[])
+    tot = _empty_tally()
     for d in parts:
-        for k in ("n", "first", "ok", "jd", "jr", "gt", "gt_real"):
-            tot[k] += d[k]
-        for k in ("n_real", "incomplete", "gt_miss"):
-            tot[k] += d[k]
+        for k, v in d.items():
+            if isinstance(v, list):
+                tot[k] += v
+            elif k in ("min_sep", "min_sep_abs", "nearest_other"):
+                tot[k] = min(tot[k], v)
+            elif k in ("max_cond", "worst_match"):
+                tot[k] = max(tot[k], v)
+            else:
+                tot[k] += v
     tot["wall"] = time.perf_counter() - t
     tot["n_real"] = Counter(tot["n_real"])
     # an incomplete instance is re-solved alone with seed 0: does a fresh start fix it?
     for m in tot["incomplete"][:20]:
         L, R, _ = instance(kind, seed, m["i"])
-        r = solve_five_point(L, R, seed=0)
+        r = solve_five_point(L, R, seed=0, threads=THREADS)
         m["alone"] = "ok" if is_complete(r) else r.message
     return tot
 
 
-# --------------------------------------------------------------------------- part (b)
-def certify_chunk(seed, lo, hi):
-    d = dict(n=hi - lo, complete=0, ok=0, not_complete=[])
-    for i in range(lo, hi):
-        L, R, _ = instance("certify", seed, i)
-        s = int_seed(child_seed(seed, _SOLVE_CERT, i))
-        r = solve_five_point(L, R, seed=s, certify=True)
-        d["complete"] += r.complete is True
-        d["ok"] += is_complete(r)
-        if r.complete is not True:
-            d["not_complete"].append(dict(i=i, seed=s, certified=int(np.sum(r.certified)),
-                                          n_finite=r.n_finite, message=r.message or "ok"))
-    return d
+# --------------------------------------------------------------------------- part (d)
+@lru_cache(maxsize=8)
+def _batch_rays(seed, lo, hi):
+    return _rays("batch", seed, lo, hi)[:2]
 
 
-def part_certify(seed, n, workers, quiet):
-    tasks = [(seed, lo, min(lo + CERT_CHUNK, n)) for lo in range(0, n, CERT_CHUNK)]
-    prog = Progress(f"certify, {len(tasks)} chunks", len(tasks), enabled=not quiet)
-    parts = run_tasks(certify_chunk, tasks, workers, prog)
-    prog.close()
-    return dict(n=sum(p["n"] for p in parts), complete=sum(p["complete"] for p in parts),
-                ok=sum(p["ok"] for p in parts), not_complete=sum((p["not_complete"] for p in parts), []))
-
-
-# --------------------------------------------------------------------------- part (c)
-def _time_batch(seed, mode, lo, hi):
-    """Wall time of one batch solve of timing instances [lo, hi) (after a warm-up solve)."""
-    L, R, _ = _rays("batch", seed, lo, hi)
-    solve_five_point(L[0], R[0], seed=0, mode=mode)
+def time_batch(seed, mode, lo, hi, threads, barrier=None):
+    """Solve timing instances [lo, hi) in one call after a warm-up, optionally released together
+    with other processes by ``barrier``; wall seconds, start and end times (``time.time()``),
+    completeness, steps."""
+    L, R = _batch_rays(seed, lo, hi)
+    solve_five_point_batch(L[:2], R[:2], seed=0, mode=mode, threads=threads)          # warm-up
+    if barrier is not None:
+        barrier.wait()
+    t0 = time.time()
     t = time.perf_counter()
-    res = solve_five_point_batch(L, R, seed=np.random.default_rng(child_seed(seed, _SOLVE_BATCH)),
-                                 mode=mode)
+    res = solve_five_point_batch(L, R, seed=np.random.default_rng(child_seed(seed, _SOLVE_BATCH, lo)),
+                                 mode=mode, threads=threads)
     dt = time.perf_counter() - t
-    return dt, sum(is_complete(r) for r in res), res[0].timings
+    return dict(dt=dt, start=t0, end=t0 + dt, ok=sum(is_complete(r) for r in res), n=hi - lo,
+                steps=sum(r.n_steps for r in res), timings=dict(res[0].timings))
 
 
-def part_timing(seed, n_single, B, workers, quiet):
+def _batch_process(queue, barrier, args):
+    queue.put(time_batch(*args, barrier=barrier))
+
+
+def time_batch_processes(seed, mode, B, processes):
+    """The batch split over ``processes`` processes (threads=1 each), released together by a barrier
+    after their warm-up; per-process results in order."""
+    import multiprocessing as mp
+    ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
+    edges = np.linspace(0, B, processes + 1).astype(int)
+    barrier, queue = ctx.Barrier(processes), ctx.Queue()
+    procs = [ctx.Process(target=_batch_process, args=(queue, barrier, (seed, mode, int(edges[w]),
+                                                                       int(edges[w + 1]), 1)))
+             for w in range(processes)]
+    for pr in procs:
+        pr.start()
+    out = [queue.get() for _ in procs]
+    for pr in procs:
+        pr.join()
+    return sorted(out, key=lambda r: r["start"])
+
+
+def _time_config(seed, mode, B, config, processes):
+    """Instances per second of a batch of B under one configuration."""
+    if config in ("t1", "t2"):
+        r = time_batch(seed, mode, 0, B, 1 if config == "t1" else 2)
+        return dict(rate=B / r["dt"], ok=r["ok"], steps=r["steps"], timings=r["timings"], skew=0.0)
+    res = time_batch_processes(seed, mode, B, processes)
+    window = max(r["end"] for r in res) - min(r["start"] for r in res)
+    return dict(rate=B / window, ok=sum(r["ok"] for r in res), steps=sum(r["steps"] for r in res),
+                timings=res[0]["timings"], skew=res[-1]["start"] - res[0]["start"],
+                parts=[r["n"] / r["dt"] for r in res])
+
+
+CONFIGS = ("t1", "t2", "procs")
+
+
+def config_label(config, processes):
+    return {"t1": "1 process, threads=1", "t2": "1 process, threads=2",
+            "procs": f"{processes} processes x threads=1"}[config]
+
+
+def part_batches(seed, B, reps, processes, quiet):
+    out = {}
+    for mode in MODES:
+        k = reps if mode == DEFAULT_MODE else 1
+        runs = {cfg: [] for cfg in CONFIGS}
+        for rep in range(k):
+            order = CONFIGS[rep % 3:] + CONFIGS[:rep % 3]           # rotate the order per repetition
+            for cfg in order:
+                if cfg == "procs" and (processes < 2 or B < processes):
+                    continue
+                if not quiet:
+                    print(f"[batch {mode}] {config_label(cfg, processes)}, {B} instances, rep {rep + 1}/{k}",
+                          file=sys.stderr, flush=True)
+                runs[cfg].append(_time_config(seed, mode, B, cfg, processes))
+        out[mode] = {cfg: v for cfg, v in runs.items() if v}
+    return out
+
+
+def part_single(seed, n_single, quiet):
+    """One instance at a time, per mode, with the default threads and with threads=1 (alternating)."""
     out = {}
     for mode in MODES:
         L0, R0, _ = instance("single", seed, 10 ** 6)
-        solve_five_point(L0, R0, seed=0, mode=mode)              # warm-up (and the parameter cache)
-        ts, tr, cl, ok = [], [], [], 0
+        for th in (None, 1):
+            solve_five_point(L0, R0, seed=0, mode=mode, threads=th)                # warm-up
+        T = {None: [], 1: []}
+        split = {None: [], 1: []}
+        ok = {None: 0, 1: 0}
+        steps = []
         prog = Progress(f"timing {mode}: one at a time", n_single, enabled=not quiet)
         for i in range(n_single):
             L, R, _ = instance("single", seed, i)
             s = int_seed(child_seed(seed, _SOLVE_SINGLE, i))
-            t = time.perf_counter()
-            r = solve_five_point(L, R, seed=s, mode=mode)
-            ts.append(time.perf_counter() - t)
-            tr.append(r.timings.get("track", np.nan))
-            cl.append(r.timings.get("classify", np.nan))
-            ok += is_complete(r)
+            for th in ((None, 1) if i % 2 == 0 else (1, None)):
+                t = time.perf_counter()
+                r = solve_five_point(L, R, seed=s, mode=mode, threads=th)
+                T[th].append(time.perf_counter() - t)
+                split[th].append([r.timings.get(k, np.nan) for k in ("setup", "track", "classify")])
+                ok[th] += is_complete(r)
+            steps.append(r.n_steps)
             prog.update()
         prog.close()
-        if not quiet:
-            print(f"[timing {mode}] batch of {B}", file=sys.stderr, flush=True)
-        bt, bok, btim = _time_batch(seed, mode, 0, B)
-        par = None
-        if workers > 1 and B >= workers:
-            edges = np.linspace(0, B, workers + 1).astype(int)
-            tasks = [(seed, mode, int(edges[w]), int(edges[w + 1])) for w in range(workers)]
-            t = time.perf_counter()
-            res = run_tasks(_time_batch, tasks, workers)
-            par = dict(t_max=max(r[0] for r in res), wall=time.perf_counter() - t,
-                       ok=sum(r[1] for r in res), workers=workers)
-        out[mode] = dict(single=np.array(ts), track=np.array(tr), classify=np.array(cl),
-                         single_ok=ok, n_single=n_single, batch=bt, batch_ok=bok, B=B,
-                         batch_timings=btim, par=par)
+        out[mode] = dict(all=np.array(T[None]), t1=np.array(T[1]), split_all=np.array(split[None]),
+                         split_t1=np.array(split[1]), ok_all=ok[None], ok_t1=ok[1], n=n_single,
+                         steps=np.array(steps))
     return out
 
 
+def _in(fname, suffix):
+    return fname.replace("\\", "/").endswith(suffix)
+
+
 _CATEGORIES = [
-    ("homotopy evaluation", lambda f, fn: fn == "evaluate" and f.replace("\\", "/").endswith("homotopy/homotopy.py")),
-    ("linear solves (tracker)", lambda f, fn: fn == "solve_batched" and f.replace("\\", "/").endswith("homotopy/tracker.py")),
-    ("SVD (condition numbers)", lambda f, fn: fn == "svd" and "linalg" in f),
-    ("classification (relori)", lambda f, fn: fn == "_classify" and f.replace("\\", "/").endswith("relori/fivepoint.py")),
-    ("start system set-up", lambda f, fn: fn == "_setup" and f.replace("\\", "/").endswith("relori/fivepoint.py")),
+    ("compiled tracker (`homotopy.tracker.track_waypoints`)",
+     lambda f, fn: fn == "track_waypoints" and _in(f, "homotopy/tracker.py")),
+    ("compiled Newton refinement (`homotopy.tracker.refine`)",
+     lambda f, fn: fn == "refine" and _in(f, "homotopy/tracker.py")),
+    ("compiled coincidence test (`homotopy.tracker.coincidences`)",
+     lambda f, fn: fn == "coincidences" and _in(f, "homotopy/tracker.py")),
+    ("set-up (`relori.fivepoint._setup`, incl. the compiled aligned basis)",
+     lambda f, fn: fn == "_setup" and _in(f, "relori/fivepoint.py")),
+    ("classification (`relori.fivepoint._classify`)",
+     lambda f, fn: fn == "_classify" and _in(f, "relori/fivepoint.py")),
 ]
 _INFO = [
-    ("path tracking (track)", lambda f, fn: fn == "track" and f.replace("\\", "/").endswith("homotopy/tracker.py")),
+    ("solve pipeline (`homotopy.solve.solve_homotopy`, incl. the compiled calls)",
+     lambda f, fn: fn == "solve_homotopy" and _in(f, "homotopy/solve.py")),
     ("Cauchy endgame", lambda f, fn: fn == "cauchy_endgame"),
     ("jump detection", lambda f, fn: fn == "find_jumps"),
 ]
 
 
 def part_profile(seed, n_profile, B):
+    rays = [instance("single", seed, i)[:2] for i in range(n_profile)]
+    solve_five_point(*rays[0], seed=0, threads=1)                           # warm-up
+
     def singles():
-        for i in range(n_profile):
-            L, R, _ = instance("single", seed, i)
-            solve_five_point(L, R, seed=i)
-    Bp = min(B, 200)
-    L, R, _ = _rays("batch", seed, 0, Bp)
+        for i, (L, R) in enumerate(rays):
+            solve_five_point(L, R, seed=i, threads=1)
+    Bp = min(B, 1000)
+    L, R = _batch_rays(seed, 0, Bp) if Bp == B else _rays("batch", seed, 0, Bp)[:2]
 
     def batch():
-        solve_five_point_batch(L, R, seed=0)
+        solve_five_point_batch(L, R, seed=0, threads=1)
     return dict(single=profile_fractions(singles, _CATEGORIES, _INFO),
                 batch=profile_fractions(batch, _CATEGORIES, _INFO), n_single=n_profile, n_batch=Bp)
 
 
+# --------------------------------------------------------------------------- statistics
+def quantile_ci(x, p, conf: float = 0.95):
+    """The ``p``-quantile and a distribution-free interval from order statistics.
+
+    ``[x_(r), x_(s)]`` with ranks from the Binomial(n, p) distribution covers
+    the population quantile with probability >= ``conf`` (small samples give
+    the sample range).
+    """
+    x = np.sort(np.asarray(x, dtype=float))
+    n = len(x)
+    if n == 0:
+        return float("nan"), (float("nan"), float("nan"))
+    est = float(np.quantile(x, p))
+    if n < 10:
+        return est, (float(x[0]), float(x[-1]))
+    from scipy.stats import binom
+    r = max(int(binom.ppf((1 - conf) / 2, n, p)), 1)
+    s = min(int(binom.ppf(1 - (1 - conf) / 2, n, p)) + 1, n)
+    return est, (float(x[r - 1]), float(x[s - 1]))
+
+
 # --------------------------------------------------------------------------- report
 def _t(s):
+    if not np.isfinite(s):
+        return "—"
     if s >= 1:
         return f"{s:.2f} s"
     if s >= 1e-3:
@@ -253,191 +526,257 @@ def _t(s):
     return f"{1e6 * s:.1f} µs"
 
 
-def _verdict_all(k, n):
-    return "met" if k == n else f"not met ({n - k} of {n} short)"
+def _size(n, target):
+    return "" if n >= target else f" (at n = {n:,}, below the issue's {target:,})"
 
 
-def _report(args, argv, rel, sc, cert, timing, prof, machine, elapsed):
+def _verdict_all(k, n, target_n=None):
+    v = "met" if k == n else f"not met ({n - k} of {n} short)"
+    return v + (_size(n, target_n) if target_n else "")
+
+
+def _rate_stats(runs):
+    r = np.array([x["rate"] for x in runs])
+    return float(np.median(r)), float(r.min()), float(r.max())
+
+
+def _rate_cell(runs, target=None):
+    med, lo, hi = _rate_stats(runs)
+    cell = f"{med:,.0f}/s"
+    if len(runs) > 1:
+        cell += f" (median of {len(runs)}; {lo:,.0f}–{hi:,.0f})"
+    if target:
+        cell += f", {med / target:.2f}x the target"
+    return cell
+
+
+def _verdict_rate(runs, target):
+    med, lo, hi = _rate_stats(runs)
+    if med >= target:
+        return "met" + ("" if lo >= target else " (not in every repetition)")
+    return "not met" + (" (met in some repetitions)" if hi >= target else "")
+
+
+def _report(args, argv, rel, sc, timing, single, prof, machine, elapsed):
     rows = []
-    c = fraction_cell(rel["first"], rel["n"])
-    rows.append(("random rays: 20 distinct finite non-singular solutions, first pass",
-                 "high (re-tracking repairs the rest)", c[0], c[1], "measured"))
-    c = fraction_cell(rel["ok"], rel["n"])
-    rows.append(("random rays: 20 distinct finite non-singular solutions after re-tracking",
-                 "100%, no silent misses (issue 4)", c[0], c[1],
-                 _verdict_all(rel["ok"], rel["n"]) + (f"; all {len(rel['incomplete'])} listed below"
-                                                      if rel["incomplete"] else "")))
-    rows.append(("random rays: path jumps detected / repaired", "all repaired",
-                 f"{rel['jd']} / {rel['jr']}", "—", "met" if rel["jd"] == rel["jr"] else "not met"))
-    m4 = sum(v for k, v in rel["n_real"].items() if k % 4 == 0)
-    c = fraction_cell(m4, rel["n"])
-    rows.append(("random rays: n_real a multiple of 4", "all (IJCV §9.3)", c[0], c[1],
-                 _verdict_all(m4, rel["n"])))
-    c = fraction_cell(sc["first"], sc["n"])
-    rows.append(("synthetic scenes: 20 distinct solutions, first pass", "high", c[0], c[1], "measured"))
-    c = fraction_cell(sc["ok"], sc["n"])
-    rows.append(("synthetic scenes: 20 distinct solutions after re-tracking", "100%", c[0], c[1],
-                 _verdict_all(sc["ok"], sc["n"])))
-    c = fraction_cell(sc["gt"], sc["n"])
-    rows.append((f"synthetic scenes: ground truth among the positive real solutions (angle < {GT_TOL:g})",
-                 "100% (noise-free scenes)", c[0], c[1], _verdict_all(sc["gt"], sc["n"])))
-    m4 = sum(v for k, v in sc["n_real"].items() if k % 4 == 0)
-    c = fraction_cell(m4, sc["n"])
-    rows.append(("synthetic scenes: n_real a multiple of 4", "all", c[0], c[1], _verdict_all(m4, sc["n"])))
-    c = fraction_cell(cert["complete"], cert["n"])
-    rows.append(("certified complete (`certify=True` → `complete`)", "100%", c[0], c[1],
-                 _verdict_all(cert["complete"], cert["n"])))
-    d = timing["default"]
-    med, (lo, hi) = median_ci(d["single"])
-    rows.append(("one instance, default mode (20 paths, jump-checked, refined): median time",
-                 f"<= {_t(TARGET_SINGLE)} (issue 4)", f"{_t(med)} ({med / TARGET_SINGLE:.1f}x the target)",
-                 f"[{_t(lo)}, {_t(hi)}]", "met" if hi <= TARGET_SINGLE else
-                 ("not met" if lo > TARGET_SINGLE else "undecided")))
-    best = min(MODES, key=lambda m: float(np.median(timing[m]["single"])))
-    if best != "default":
-        bm, (blo, bhi) = median_ci(timing[best]["single"])
-        rows.append((f"one instance, fastest mode ({best}, {TRACKED[best]} paths): median time",
-                     f"<= {_t(TARGET_SINGLE)}", f"{_t(bm)} ({bm / TARGET_SINGLE:.1f}x the target)",
-                     f"[{_t(blo)}, {_t(bhi)}]", "met" if bhi <= TARGET_SINGLE else
-                     ("not met" if blo > TARGET_SINGLE else "undecided")))
-    for m in MODES:
-        t = timing[m]
-        ips = t["B"] / t["batch"]
-        cell = f"{ips:.0f} instances/s ({ips / TARGET_BATCH:.3f} of the target)"
-        best_ips = ips
-        if t["par"] is not None:
-            pips = t["B"] / t["par"]["t_max"]
-            best_ips = max(ips, pips)
-            cell += f"; {pips:.0f}/s over {t['par']['workers']} processes"
-        rows.append((f"batch of {t['B']}, {m} mode", f">= {TARGET_BATCH:.0f} instances/s (issue 4)",
-                     cell, "—", "met" if best_ips >= TARGET_BATCH else "not met"))
+    P = args.processes
+    for kind, r, tn in (("random", rel, TARGET_N_RANDOM), ("scene", sc, TARGET_N_SCENES)):
+        lab = KIND_LABEL[kind]
+        c = fraction_cell(r["first"], r["n"])
+        rows.append((f"{lab}: 20 distinct non-singular roots on the first pass", "measured (repair does the rest)",
+                     c[0], c[1], "measured"))
+        c = fraction_cell(r["ok"], r["n"])
+        rows.append((f"{lab}: 20 distinct non-singular roots after repair", f"100% of {tn:,}", c[0], c[1],
+                     _verdict_all(r["ok"], r["n"], tn)
+                     + (f"; all {len(r['incomplete'])} listed below" if r["incomplete"] else "")))
+        rows.append((f"{lab}: instances reported ok with two roots within the matching tolerance "
+                     "(recomputed here)", "0", f"{r['coinciding']} of {r['ok']}", "—",
+                     "met" if r["coinciding"] == 0 else "not met"))
+        rows.append((f"{lab}: path jumps detected / repaired", "all repaired", f"{r['jd']} / {r['jr']}", "—",
+                     "met" if r["jd"] == r["jr"] else "not met"))
+        m4 = sum(v for k, v in r["n_real"].items() if k % 4 == 0)
+        c = fraction_cell(m4, r["n"])
+        rows.append((f"{lab}: n_real a multiple of 4", "all (IJCV §9.3)", c[0], c[1], _verdict_all(m4, r["n"])))
+        concl = r["checked"] - len(r["inconclusive"])
+        rows.append((f"{lab}: silent misses against the independent check ({CHECK_MODE}, CONSERVATIVE)",
+                     "0", f"{len(r['silent'])} of {concl} checked ok/complete pairs "
+                          f"({r['checked_sampled']} sampled, {r['checked_repair']} repaired, "
+                          f"{r['checked_notok']} not ok; {len(r['inconclusive'])} inconclusive)",
+                     "[{:.4f}, {:.4f}]".format(*wilson(len(r["silent"]), concl)) if concl else "—",
+                     ("met" if not r["silent"] else "not met") + (_size(r["n"], tn))))
+        if kind == "scene":
+            c = fraction_cell(r["gt"], r["n"])
+            rows.append((f"{lab}: ground truth among the positive real solutions (angle < {GT_TOL:g})",
+                         "100% (noise-free scenes)", c[0], c[1], _verdict_all(r["gt"], r["n"])))
+    c = fraction_cell(rel["cert_complete"], rel["cert_n"])
+    rows.append(("random rays: certified complete (`certify=True` → `complete`)", f"all of {TARGET_N_CERTIFY:,}",
+                 c[0], c[1], _verdict_all(rel["cert_complete"], rel["cert_n"], TARGET_N_CERTIFY)))
+    t = timing[DEFAULT_MODE]
+    rows.append((f"batch of {args.batch:,}, default mode ({DEFAULT_MODE}), one core: 1 process, threads=1",
+                 f">= {TARGET_ONE_CORE:,.0f} instances/s", _rate_cell(t["t1"], TARGET_ONE_CORE), "—",
+                 _verdict_rate(t["t1"], TARGET_ONE_CORE)))
+    if "t2" in t:
+        rows.append((f"batch of {args.batch:,}, default mode, both cores: 1 process, threads=2",
+                     f">= {TARGET_TWO_CORES:,.0f} instances/s", _rate_cell(t["t2"], TARGET_TWO_CORES), "—",
+                     _verdict_rate(t["t2"], TARGET_TWO_CORES)))
+    if "procs" in t:
+        rows.append((f"batch of {args.batch:,}, default mode, both cores: {P} processes x threads=1",
+                     f">= {TARGET_TWO_CORES:,.0f} instances/s", _rate_cell(t["procs"], TARGET_TWO_CORES), "—",
+                     _verdict_rate(t["procs"], TARGET_TWO_CORES)))
     table = markdown_table(["quantity", "claimed / target", "measured", "95% interval", "verdict"], rows)
 
+    # ---- throughput and one-at-a-time by mode
     trows = []
     for m in MODES:
-        t = timing[m]
-        med, (lo, hi) = median_ci(t["single"])
-        bper = t["batch"] / t["B"]
-        ips = 1 / bper
-        par = t["par"]
-        trows.append((m, TRACKED[m], f"{_t(med)} [{_t(lo)}, {_t(hi)}]",
-                      f"{_t(float(np.median(t['track'])))} / {_t(float(np.median(t['classify'])))}",
-                      f"{t['single_ok']}/{t['n_single']}",
-                      f"{_t(bper)} = {ips:.0f}/s", f"{ips * TRACKED[m]:.0f} ({ips * 20:.0f})",
-                      f"{t['B'] / par['t_max']:.0f}/s" if par else "—",
-                      f"{t['batch_ok']}/{t['B']}",
-                      f"{med / bper:.1f}x",
-                      f"{BERTINI[0] / med:.0f}–{BERTINI[1] / med:.0f}x faster",
-                      f"{med / CLOSED_FORM:.0f}x / {bper / CLOSED_FORM:.0f}x slower"))
+        tm, s = timing[m], single[m]
+        med_a, (lo_a, hi_a) = median_ci(s["all"])
+        med_1, (lo_1, hi_1) = median_ci(s["t1"])
+        p90_a, p90_1 = float(np.quantile(s["all"], 0.9)), float(np.quantile(s["t1"], 0.9))
+        sp = np.nanmedian(s["split_t1"], axis=0)
+        cells = []
+        for cfg in CONFIGS:
+            cells.append(_rate_cell(tm[cfg]) + f" ({tm[cfg][0]['ok']}/{args.batch} ok)" if cfg in tm else "—")
+        steps_b = tm["t1"][0]["steps"] / args.batch
+        trows.append((m, TRACKED[m], f"{_t(med_a)} [{_t(lo_a)}, {_t(hi_a)}]; p90 {_t(p90_a)}",
+                      f"{_t(med_1)} [{_t(lo_1)}, {_t(hi_1)}]; p90 {_t(p90_1)}",
+                      f"{_t(sp[0])} / {_t(sp[1])} / {_t(sp[2])}",
+                      f"{s['ok_all']}/{s['n']}, {s['ok_t1']}/{s['n']}",
+                      f"{np.median(s['steps']):.0f} ({steps_b:.0f} in the batch)", *cells))
     ttable = markdown_table(
-        ["mode", "paths tracked", "one at a time: median [95%]", "of which track / classify (median)",
-         "complete", "batch: per instance", "batch paths/s tracked (endpoints/s)",
-         "batch over W processes", "batch complete", "batching speed-up (same run)",
-         "vs Bertini 2 (quoted 300–400 ms)", "vs closed form (quoted 20 µs): single / batch"], trows)
+        ["mode", "paths tracked", "one at a time, default threads: median [95%]; p90",
+         "one at a time, threads=1: median [95%]; p90", "threads=1 split: setup / track / classify (median)",
+         "complete (default threads, threads=1)", "tracker steps per instance (median)"]
+        + [f"batch of {args.batch:,}: {config_label(c, P)}" for c in CONFIGS], trows)
+    tnotes = (
+        f"Batches: `solve_five_point_batch` on the same {args.batch:,} random-ray instances per mode (default "
+        f"chunk size 4096); the default mode {args.reps} time(s) per configuration in rotating order, the "
+        f"other modes once. '{P} processes x threads=1' splits the batch into {P} equal parts solved at once by "
+        "separate processes, each warmed up and then released together by a barrier; the rate is the batch "
+        "over the window from the first start to the last end (largest start skew "
+        f"{max(x['skew'] for m in MODES for x in timing[m].get('procs', [dict(skew=0.0)])) * 1e3:.1f} ms). 'Track' in the split is everything of "
+        "`solve_homotopy` (the compiled tracker and the Python pipeline around it); the cProfile split below "
+        "separates them. One at a time: each instance solved with the default threads "
+        f"(every core of the process: {machine['usable_cpus']} here) and with threads=1, in alternating order.")
 
+    # ---- what limits the speed
     def prof_line(p, what):
         parts = [f"{k} {100 * v:.0f}%" for k, v in p["fractions"].items()]
         info = [f"{k} {100 * v:.0f}%" for k, v in p["info"].items()]
         return (f"- {what} ({_t(p['total'])} under cProfile): " + ", ".join(parts)
-                + "; for reference, cumulative shares of the total: " + ", ".join(info) + ".")
-    d = timing["default"]
-    B = d["B"]
-    bt = d["batch_timings"]
-    ps, pb = prof["single"], prof["batch"]
-    ev = "homotopy evaluation"
-    stages = ps["calls"][ev] / prof["n_single"]
-    track_med = float(np.median(d["track"]))
-    cls_med = float(np.median(d["classify"]))
-    med = float(np.median(d["single"]))
-    cls_b = bt.get("classify", np.nan)
-    trk_b = bt.get("track", np.nan)
+                + "; for reference, cumulative shares: " + ", ".join(info) + ".")
+    s = single[DEFAULT_MODE]
+    sp1 = np.nanmedian(s["split_t1"], axis=0)
+    spa = np.nanmedian(s["split_all"], axis=0)
+    bt = timing[DEFAULT_MODE]["t1"][0]["timings"]
+    r1 = _rate_stats(timing[DEFAULT_MODE]["t1"])[0]
     limits = [
         "## What limits the speed",
         "",
-        prof_line(ps, f"{prof['n_single']} single default-mode solves"),
-        prof_line(pb, f"one default-mode batch of {prof['n_batch']}"),
+        prof_line(prof["single"], f"{prof['n_single']} single default-mode solves, threads=1"),
+        prof_line(prof["batch"], f"one default-mode batch of {prof['n_batch']}, threads=1"),
         "",
-        f"One default-mode instance needed {stages:.0f} homotopy evaluations (*stages*: each is "
-        "one evaluation of values and Jacobians on the instance's active paths, followed by "
-        "one batched 8x8 complex solve) and took a median "
-        f"{_t(track_med)} to track, i.e. about {_t(track_med / stages)} per stage for 20 "
-        f"paths, plus {_t(cls_med)} of classification, of a median {_t(med)} in all. A stage is "
-        "a few dozen numpy calls on tiny arrays, so one instance at a time pays their fixed "
-        "per-call cost (microseconds each) for only 10–20 paths: the 5 ms target would allow "
-        f"about {_t(TARGET_SINGLE / stages)} per stage. In the batch of {B} the solver's own "
-        f"timings were: set-up {_t(bt.get('setup', np.nan))}, tracking {_t(trk_b)} "
-        f"({_t(trk_b / B)} per instance) and classification {_t(cls_b * B)} "
-        f"({_t(cls_b)} per instance, a Python loop over instances): the classification alone "
-        f"caps the batch at {1 / cls_b:.0f} instances/s and the tracking at {B / trk_b:.0f}/s, "
-        f"against the target of {TARGET_BATCH:.0f}/s.",
-        "",
-        "Categories are cumulative times of non-nested functions ('other' is mostly the "
-        "tracker's per-step bookkeeping: masks, `np.where`, norms, step control, compaction); "
-        "cProfile's per-call overhead inflates the Python-heavy parts somewhat. Reaching the "
-        "targets needs (i) a vectorised classification over instances (no per-instance Python "
-        "loop), (ii) compiled code for the per-path predictor–corrector (numba or C: fused "
-        "evaluation and solve, no temporaries, no per-step mask arrays), and (iii) fewer stages "
-        "per path; see `engine_speed.md` for the stage cost by batch size on the same engine.",
+        "('other' is the Python pipeline: `solve_homotopy`'s bookkeeping, jump handling, merges, and "
+        "`solve_five_point_batch`'s own glue; cProfile's per-call overhead inflates the Python parts "
+        "somewhat.) The solver's own timings (`FivePointResult.timings`), median over the single solves: "
+        f"threads=1 setup {_t(sp1[0])}, track {_t(sp1[1])}, classify {_t(sp1[2])}; default threads setup "
+        f"{_t(spa[0])}, track {_t(spa[1])}, classify {_t(spa[2])}. In the one-core batch of {args.batch:,} "
+        f"(per instance): setup {_t(bt.get('setup', np.nan))}, track {_t(bt.get('track', np.nan))}, "
+        f"classify {_t(bt.get('classify', np.nan))}, total {_t(bt.get('total', np.nan))} "
+        f"({r1:,.0f} instances/s).",
     ]
+    if "t2" in timing[DEFAULT_MODE]:
+        r2 = _rate_stats(timing[DEFAULT_MODE]["t2"])[0]
+        line = f"Two threads in one process gave {r2 / r1:.2f}x the one-thread rate"
+        if "procs" in timing[DEFAULT_MODE]:
+            rp = _rate_stats(timing[DEFAULT_MODE]["procs"])[0]
+            line += f", {P} processes {rp / r1:.2f}x"
+        line += (f" (ideal {min(2, machine['usable_cpus'])}x on an idle machine; only the compiled tracker runs "
+                 "on several threads, the set-up, pipeline and classification stay on one; the machine is shared, "
+                 "see the load averages).")
+        limits += ["", line]
 
-    pd = timing["default"]["par"]
-    if pd is not None:
-        note = parallel_note(timing["default"]["batch"] / pd["t_max"], pd["workers"])
-        if note:
-            limits += ["", "Default mode: " + note]
+    # ---- the independent check and certification
+    crows = []
+    for kind, r in (("random", rel), ("scene", sc)):
+        concl = r["checked"] - len(r["inconclusive"])
+        crows.append((KIND_LABEL[kind], r["n"], r["checked"], r["checked_sampled"], r["checked_repair"],
+                      r["checked_notok"], f"{r['check_same']}/{concl}", len(r["silent"]),
+                      len(r["differs"]) - len(r["silent"]), r["real_differs"], len(r["inconclusive"]),
+                      f"{r['worst_match']:.2g}" if r["checked"] else "—",
+                      f"{r['nearest_other']:.2g}" if np.isfinite(r["nearest_other"]) else "—",
+                      f"{r['min_sep']:.2g} ({r['min_sep_abs']:.1e})" if np.isfinite(r["min_sep"]) else "—",
+                      f"{r['max_cond']:.1e}"))
+    ctable = markdown_table(
+        ["instances", "n", "checked", "sampled (every k-th)", "needed repair", "not ok", "same root set",
+         "silent misses (ok, sets differ)", "differing, not ok", "real classification differs",
+         "inconclusive (check incomplete twice)", "largest matched distance / tolerance",
+         "nearest unmatched pair / tolerance", "smallest separation of two own roots / tolerance (absolute)",
+         "largest condition number"], crows)
+    cpu = rel["cert_cpu"] / rel["cert_n"] if rel["cert_n"] else np.nan
+    est = cpu * TARGET_N_CERTIFY / max(1, args.workers)
+    cnotes = (
+        f"The check re-solves the instances with index i ≡ 0 mod {args.check_every}, every "
+        f"instance that needed repair and every one not ok with `solve_five_point_batch(..., mode=\"{CHECK_MODE}\", "
+        "options=SolverOptions(tracker=homotopy.CONSERVATIVE))`: 20 paths from a random linear-product start "
+        "system with its own gamma and patches, tracked with the conservative settings, against the default "
+        "mode's 10 paths from the stored generic instance and their swaps; an incomplete check is retried once "
+        "with another seed, and counted inconclusive if still incomplete. Roots are compared as points of "
+        "P^3 x P^3 (`homotopy.jumps.projective_distance` of (q, d), per group free of scale and phase), "
+        f"matching below {MATCH_FACTOR:g} eps (cond_a + cond_b) = {MATCH_FACTOR * EPS:.2g} (cond_a + cond_b), "
+        "from the two condition numbers; 'largest matched distance / tolerance' far below 1 and 'nearest "
+        "unmatched pair / tolerance' far above 1 show that the matching is unambiguous. The separation column "
+        "is the smallest distance between two roots of one instance (ok instances), in units of their "
+        "tolerance and absolutely.\n\n"
+        f"Certification: the first {rel['cert_n']:,} random-ray instances of part (a) were solved with "
+        f"`certify=True`; {rel['cert_complete']:,} proved complete, {rel['cert_ok']:,} ok, and in "
+        f"{rel['cert_real_agree']:,} the certified real roots are exactly the `n_real` reported. CPU per "
+        f"certified instance {_t(cpu)} (solve included, threads=1), i.e. {_t(cpu * TARGET_N_CERTIFY)} of CPU for "
+        f"{TARGET_N_CERTIFY:,} instances, about {_t(est)} of wall time over {args.workers} workers on an idle "
+        "machine.")
 
     def dist(cnt, n):
         keys = sorted(cnt)
         return markdown_table(["n_real"] + [str(k) for k in keys],
                               [["instances"] + [cnt[k] for k in keys],
                                ["fraction"] + [f"{cnt[k] / n:.4f}" for k in keys]])
-    sections = ["## Results", table, "## Timing by mode", ttable,
-                "Targets and the Bertini / closed-form figures are those of issue 4; the "
-                "Bertini and closed-form numbers are quoted there, not measured in this run. "
-                "The batching speed-up is single-instance median time over batch time per "
-                "instance, both measured here. Paths per second count tracked paths "
-                "(20 default, 10 for the swap-symmetric modes); endpoints per second count the "
-                "20 solutions each instance yields.",
-                "\n".join(limits),
-                "## Distribution of the number of real solutions\n\nRandom rays:\n\n"
+    steps_line = (f"Tracker steps (`n_steps`, every pass and path) per instance: random rays mean "
+                  f"{rel['steps'] / max(rel['n'], 1):.0f}, scenes {sc['steps'] / max(sc['n'], 1):.0f}; "
+                  f"instances that needed repair: random rays {rel['repaired']}, scenes {sc['repaired']}.")
+    sections = ["## Results", table, "## Throughput and one instance at a time, by mode", ttable, tnotes,
+                "\n".join(limits), "## The independent check and certification", ctable, cnotes,
+                "## Distribution of the number of real solutions\n\n" + steps_line + "\n\nRandom rays:\n\n"
                 + dist(rel["n_real"], rel["n"]) + "\n\nSynthetic scenes:\n\n" + dist(sc["n_real"], sc["n"])]
     inc = []
     for kind, r in (("random rays", rel), ("synthetic scenes", sc)):
         if r["incomplete"]:
-            inc.append(f"{kind}: {len(r['incomplete'])} incomplete after re-tracking (index i, chunk, "
-                       "first-pass distinct, message; re-solved alone with seed 0):\n\n" + markdown_table(
-                           ["i", "chunk", "first pass", "message", "alone, seed 0"],
-                           [(m["i"], m["chunk"], m["first"], m["message"], m.get("alone", "not re-solved"))
-                            for m in r["incomplete"]]))
+            inc.append(f"{kind}: {len(r['incomplete'])} incomplete after repair (index i, chunk, first-pass "
+                       "distinct, message; roots of the check lacking; re-solved alone with seed 0):\n\n"
+                       + markdown_table(["i", "chunk", "first pass", "message", "check roots lacking",
+                                         "alone, seed 0"],
+                                        [(m["i"], m["chunk"], m["first"], m["message"], m.get("check_missing", "—"),
+                                          m.get("alone", "not re-solved")) for m in r["incomplete"]]))
         else:
-            inc.append(f"{kind}: none incomplete after re-tracking.")
+            inc.append(f"{kind}: none incomplete after repair.")
+        if r["differs"]:
+            inc.append(f"{kind}: {len(r['differs'])} root sets differ from the check ({len(r['silent'])} silent):\n\n"
+                       + markdown_table(["i", "status ok", "check roots lacking", "ours not in the check",
+                                         "ambiguous", "real differs", "n_real ours / check", "message"],
+                                        [(m["i"], m["ok"], m["missing"], m["extra"], m["ambiguous"],
+                                          m["real_differs"], f"{m['n_real']} / {m['check_n_real']}", m["message"])
+                                         for m in r["differs"]]))
+        else:
+            inc.append(f"{kind}: every checked root set equals the check's.")
+        if r["inconclusive"]:
+            inc.append(f"{kind}: check inconclusive for {len(r['inconclusive'])}:\n\n" + markdown_table(
+                ["i", "ours", "check"], [(m["i"], m["ours"], m["check"]) for m in r["inconclusive"]]))
     if sc["gt_miss"]:
         inc.append(f"synthetic scenes: ground truth not among the positive solutions in {len(sc['gt_miss'])}:\n\n"
                    + markdown_table(["i", "angle to nearest positive", "angle to nearest real", "n_real",
                                      "n_positive", "complete"],
                                     [(m["i"], f"{m['positive']:.2e}", f"{m['real']:.2e}", m["n_real"],
                                       m["n_positive"], m["ok"]) for m in sc["gt_miss"]]))
-    if cert["not_complete"]:
-        inc.append(f"certification: {len(cert['not_complete'])} not proved complete (index, solve seed, "
-                   "certified, finite, message):\n\n" + markdown_table(
-                       ["i", "seed", "certified", "finite", "message"],
-                       [(m["i"], m["seed"], m["certified"], m["n_finite"], m["message"])
-                        for m in cert["not_complete"]]))
+    if rel["cert_not_complete"]:
+        inc.append(f"certification: {len(rel['cert_not_complete'])} not proved complete (index, certified, "
+                   "finite, message):\n\n" + markdown_table(
+                       ["i", "certified", "finite", "message"],
+                       [(m["i"], m["certified"], m["n_finite"], m["message"]) for m in rel["cert_not_complete"]]))
     else:
-        inc.append("certification: every instance proved complete.")
-    sections += ["## Incomplete instances (never silent)", "\n\n".join(inc)]
+        inc.append("certification: every certified instance proved complete.")
+    sections += ["## Incomplete instances and disagreements (never silent)", "\n\n".join(inc)]
     sections.append(
         "Reproduce instance i: `studies.fivepoint_reliability.instance(kind, seed, i)` with kind "
         "`\"random\"` (rays `random_rays(5, rng=SeedSequence(seed, spawn_key=(0, i)))`) or "
         "`\"scene\"` (`synthetic_scene(5, rng=SeedSequence(seed, spawn_key=(1, i)))`); chunk c of "
-        "part (a) is solved as one batch of instances [c*chunk, (c+1)*chunk) with "
-        "`seed=default_rng(SeedSequence(seed, spawn_key=(10 or 11, c)))`, so the counts do not "
+        "parts (a)-(c) is solved as one batch of instances [c*chunk, (c+1)*chunk) with "
+        "`seed=default_rng(SeedSequence(seed, spawn_key=(10 or 11, c)))` and `threads=1` (the instances "
+        "below --n-certify as a first batch with `certify=True`, the rest as a second with the same "
+        "generator), its checked instances as one batch with `spawn_key=(20 or 21, c)`, so the counts do not "
         "depend on --workers. Timings run in the main process after the parallel parts.")
-    return write_report(NAME, args.out, "Five-point solver: reliability and speed", argv, args, sections,
-                        figure=not args.no_plot, machine=machine, elapsed=elapsed)
+    return write_report(NAME, args.out, "Five-point solver: reliability and throughput on the compiled tracker",
+                        argv, args, sections, figure=not args.no_plot, machine=machine, elapsed=elapsed)
 
 
-def _plot(args, rel, sc, cert, timing):
+def _plot(args, rel, sc, timing, single):
     fig, (a1, a2, a3) = new_figure(3, width=5.5)
     keys = sorted(set(rel["n_real"]) | set(sc["n_real"]))
     x = np.arange(len(keys))
@@ -449,31 +788,32 @@ def _plot(args, rel, sc, cert, timing):
     a1.set_title("number of real solutions")
     a1.legend()
     xs = np.arange(len(MODES))
-    single = [float(np.median(timing[m]["single"])) for m in MODES]
-    batch = [timing[m]["batch"] / timing[m]["B"] for m in MODES]
-    a2.bar(xs - 0.27, single, 0.27, label="one at a time (median)")
-    a2.bar(xs, batch, 0.27, label=f"batch of {timing['default']['B']}")
-    par = [timing[m]["par"]["t_max"] / timing[m]["B"] if timing[m]["par"] else np.nan for m in MODES]
-    if not np.all(np.isnan(par)):
-        a2.bar(xs + 0.27, par, 0.27, label="batch over W processes")
-    a2.axhline(TARGET_SINGLE, color="r", ls="--", lw=1, label="target one instance (5 ms)")
-    a2.axhline(1 / TARGET_BATCH, color="m", ls=":", lw=1, label="target batch (1 ms = 1000/s)")
-    a2.axhspan(*BERTINI, color="gray", alpha=0.3, label="Bertini 2 (quoted)")
-    a2.axhline(CLOSED_FORM, color="k", ls="-.", lw=1, label="closed form (quoted)")
+    w = 0.18
+    series = [("one at a time, default threads", [float(np.median(single[m]["all"])) for m in MODES]),
+              ("one at a time, threads=1", [float(np.median(single[m]["t1"])) for m in MODES])]
+    for cfg in CONFIGS:
+        series.append((f"batch, {config_label(cfg, args.processes)}",
+                       [1 / _rate_stats(timing[m][cfg])[0] if cfg in timing[m] else np.nan for m in MODES]))
+    for k, (lab, v) in enumerate(series):
+        a2.bar(xs + (k - 2) * w, v, w, label=lab)
+    a2.axhline(1 / TARGET_ONE_CORE, color="r", ls="--", lw=1, label="target batch, one core (2,000/s)")
+    a2.axhline(1 / TARGET_TWO_CORES, color="m", ls=":", lw=1, label="target batch, both cores (3,500/s)")
+    a2.axhline(0.5e-3, color="k", ls="-.", lw=1, label="target one instance, median (0.5 ms)")
     a2.set_yscale("log")
     a2.set_xticks(xs, [f"{m}\n({TRACKED[m]} paths)" for m in MODES])
     a2.set_ylabel("seconds per instance")
     a2.set_title("time per instance")
     a2.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2)
-    labels = ["first pass", "after\nre-tracking", "scenes after\nre-tracking", "scenes: truth\nfound", "certified\ncomplete"]
-    ks = [(rel["first"], rel["n"]), (rel["ok"], rel["n"]), (sc["ok"], sc["n"]), (sc["gt"], sc["n"]),
-          (cert["complete"], cert["n"])]
-    from ._common import wilson
+    labels = ["random:\nfirst pass", "random:\nafter repair", "random:\ncheck agrees", "scenes:\nafter repair",
+              "scenes:\ntruth found", "certified\ncomplete"]
+    ks = [(rel["first"], rel["n"]), (rel["ok"], rel["n"]),
+          (rel["check_same"], max(1, rel["checked"] - len(rel["inconclusive"]))),
+          (sc["ok"], sc["n"]), (sc["gt"], sc["n"]), (rel["cert_complete"], max(1, rel["cert_n"]))]
     p = np.array([k / n for k, n in ks])
     ci = np.array([wilson(k, n) for k, n in ks])
     yerr = np.maximum(0.0, [p - ci[:, 0], ci[:, 1] - p])
     a3.errorbar(np.arange(len(ks)), p, yerr=yerr, fmt="o", capsize=4)
-    a3.set_xticks(np.arange(len(ks)), labels, fontsize=8)
+    a3.set_xticks(np.arange(len(ks)), labels, fontsize=7)
     a3.set_ylim(min(0.9, float(ci[:, 0].min()) - 0.01), 1.005)
     a3.set_ylabel("fraction (Wilson 95% interval)")
     a3.set_title("reliability")
@@ -482,38 +822,57 @@ def _plot(args, rel, sc, cert, timing):
 
 # --------------------------------------------------------------------------- main
 def main(argv=None) -> dict:
-    p = make_parser(NAME, __doc__.split("\n\n")[0], n_default=10000,
+    p = make_parser(NAME, __doc__.split("\n\n")[0], n_default=TARGET_N_RANDOM,
                     n_help="random-ray instances for the reliability part (a)")
-    p.add_argument("--n-scenes", type=int, default=None, help="synthetic scenes (default n / 5)")
-    p.add_argument("--n-certify", type=int, default=None, help="certified instances (default n / 10)")
-    p.add_argument("--n-single", type=int, default=None,
-                   help="instances timed one at a time per mode (default min(100, n / 100))")
-    p.add_argument("--batch", type=int, default=None, help="timing batch size (default min(1000, n / 10))")
-    p.add_argument("--chunk", type=int, default=500, help="instances per batch in part (a) (default 500)")
-    p.add_argument("--n-profile", type=int, default=5, help="single solves under cProfile (default 5)")
+    p.add_argument("--n-scenes", type=int, default=None, help="synthetic scenes (default n / 10)")
+    p.add_argument("--n-certify", type=int, default=None,
+                   help="random-ray instances of part (a) solved with certify=True (default n / 10)")
+    p.add_argument("--check-every", type=int, default=50,
+                   help="independent check of every k-th instance of each kind (default 50, i.e. 2%%), "
+                        "besides every instance that needed repair or is not ok")
+    p.add_argument("--chunk", type=int, default=1000, help="instances per batch in parts (a)-(c) (default 1000)")
+    p.add_argument("--batch", type=int, default=5000, help="instances per timed batch (default 5000)")
+    p.add_argument("--reps", type=int, default=3,
+                   help="repetitions of each default-mode batch configuration (default 3)")
+    p.add_argument("--processes", type=int, default=2,
+                   help="processes (threads=1 each) of the multi-process batch timing (default 2)")
+    p.add_argument("--n-single", type=int, default=200,
+                   help="instances timed one at a time per mode and thread setting (default 200)")
+    p.add_argument("--n-profile", type=int, default=20, help="single solves under cProfile (default 20)")
     argv = list(sys.argv[1:] if argv is None else argv)
     args = p.parse_args(argv)
     n = args.n
-    args.n_scenes = args.n_scenes or max(1, n // 5)
-    args.n_certify = args.n_certify or max(1, n // 10)
-    args.n_single = args.n_single or max(1, min(100, n // 100))
-    args.batch = args.batch or max(1, min(1000, n // 10))
+    args.n_scenes = args.n_scenes or max(1, n // 10)
+    args.n_certify = args.n_certify if args.n_certify is not None else max(1, n // 10)
+    for name in ("check_every", "chunk", "batch", "reps", "processes", "n_single", "n_profile", "n_scenes"):
+        if getattr(args, name) < 1:
+            p.error(f"--{name.replace('_', '-')} must be >= 1")
+    if not 0 <= args.n_certify <= n:
+        p.error("--n-certify must be between 0 and --n (the certified instances are the first of part (a))")
     q = args.quiet
     t0 = time.perf_counter()
     machine = machine_description()
-    rel = part_reliability("random", args.seed, n, args.chunk, args.workers, q)
-    sc = part_reliability("scene", args.seed, args.n_scenes, args.chunk, args.workers, q)
-    cert = part_certify(args.seed, args.n_certify, args.workers, q)
-    timing = part_timing(args.seed, args.n_single, args.batch, args.workers, q)
+    rel = part_reliability("random", args.seed, n, args.chunk, args.workers, q, args.n_certify, args.check_every)
+    sc = part_reliability("scene", args.seed, args.n_scenes, args.chunk, args.workers, q, 0, args.check_every)
+    timing = part_batches(args.seed, args.batch, args.reps, args.processes, q)
+    single = part_single(args.seed, args.n_single, q)
     prof = part_profile(args.seed, args.n_profile, args.batch)
     elapsed = time.perf_counter() - t0
-    md = _report(args, argv, rel, sc, cert, timing, prof, machine, elapsed)
-    png = None if args.no_plot else _plot(args, rel, sc, cert, timing)
+    md = _report(args, argv, rel, sc, timing, single, prof, machine, elapsed)
+    png = None if args.no_plot else _plot(args, rel, sc, timing, single)
     return dict(markdown=md, figure=png, n=rel["n"], first=rel["first"], ok=rel["ok"],
                 incomplete=rel["incomplete"], n_real=dict(rel["n_real"]), scenes_n=sc["n"],
-                scenes_ok=sc["ok"], scenes_gt=sc["gt"], certify_n=cert["n"], certified=cert["complete"],
-                single_median={m: float(np.median(timing[m]["single"])) for m in MODES},
-                batch_rate={m: timing[m]["B"] / timing[m]["batch"] for m in MODES})
+                scenes_ok=sc["ok"], scenes_gt=sc["gt"], scenes_n_real=dict(sc["n_real"]),
+                certify_n=rel["cert_n"], certified=rel["cert_complete"],
+                checked=rel["checked"] + sc["checked"], check_same=rel["check_same"] + sc["check_same"],
+                silent=len(rel["silent"]) + len(sc["silent"]),
+                inconclusive=len(rel["inconclusive"]) + len(sc["inconclusive"]),
+                coinciding=rel["coinciding"] + sc["coinciding"],
+                cert_cpu_per_instance=rel["cert_cpu"] / rel["cert_n"] if rel["cert_n"] else float("nan"),
+                single_median={m: float(np.median(single[m]["all"])) for m in MODES},
+                single_median_t1={m: float(np.median(single[m]["t1"])) for m in MODES},
+                single_p90={m: float(np.quantile(single[m]["all"], 0.9)) for m in MODES},
+                batch_rate={m: {cfg: _rate_stats(v)[0] for cfg, v in timing[m].items()} for m in MODES})
 
 
 if __name__ == "__main__":

@@ -1,35 +1,47 @@
-"""Speed against the peers: every five-point mode, Horn's iteration and the closed-form solvers (issue 7 item 4).
+"""Speed against the peers: the five-point solver on the compiled tracker, Horn's iteration and the closed-form solvers.
 
-Measured, all in one run:
+The targets are those of the issue "A compiled tracking core: the five-point
+solver under half a millisecond": one five-point instance in the default mode
+with a median <= 0.5 ms and a 90th percentile <= 0.8 ms on 2 cores, at most
+40x PoseLib's ``essential_matrix_5pt`` on the same instances (paired
+per-instance ratio), and every peer essential matrix that solves an instance
+among ours (0 missed).  Measured, all in one run:
 
 (a) one instance at a time, on ``--n-single`` noise-free five-point
     synthetic scenes (``synthetic_scene(5)``), every method timed on every
     instance in turn (the order rotates from instance to instance, so a
     change of the machine's load hits all methods alike), in the main
-    process: ``solve_five_point`` in the modes ``default``, ``symmetric``,
-    ``parameter``; Horn's iteration ``refine`` from the truth perturbed by a
-    rotation of ``--perturb`` rad (unit weights, the default Rev scheme) and
-    ``global_search`` from the 60 icosahedral rotations; and, when installed,
-    OpenCV's ``cv2.findEssentialMat`` on exactly the five points (normalised
-    coordinates ``x / z``, ``focal=1``, ``pp=(0, 0)``; with five points both
-    ``RANSAC`` and ``LMEDS`` call the five-point kernel once and return every
-    real solution, stacked) and PoseLib's ``essential_matrix_5pt`` (all real
-    essential matrices) and ``relpose_5pt`` (poses that pass its cheirality
-    test).  Each closed-form call is repeated ``--reps`` times per instance
-    and averaged (they take microseconds).  Reported as medians with 95%
-    intervals and as paired ratios (per instance, median of the ratios)
-    against our default mode and against PoseLib;
+    process: ``solve_five_point`` in the modes ``parameter`` (the default:
+    10 paths from a stored generic instance and their swaps), ``symmetric``
+    (10 paths, gamma trick) and ``linear_product`` (20 paths), each with the
+    default threads (every core of the process; the target is "on 2 cores")
+    and with ``threads=1``; Horn's iteration ``refine`` from the truth
+    perturbed by a rotation of ``--perturb`` rad (unit weights, the default
+    Rev scheme) and ``global_search`` from the 60 icosahedral rotations; and,
+    when installed, OpenCV's ``cv2.findEssentialMat`` on exactly the five
+    points (normalised coordinates ``x / z``, ``focal=1``, ``pp=(0, 0)``; with
+    five points both ``RANSAC`` and ``LMEDS`` call the five-point kernel once
+    and return every real solution, stacked) and PoseLib's
+    ``essential_matrix_5pt`` (all real essential matrices) and
+    ``relpose_5pt`` (poses that pass its cheirality test).  Each closed-form
+    call is repeated ``--reps`` times per instance and averaged (they take
+    microseconds).  Reported as medians and 90th percentiles with 95%
+    distribution-free intervals and as paired ratios (per instance, median of
+    the ratios) against our default mode and against PoseLib;
 (b) batches: ``solve_five_point_batch`` on ``--batch`` instances in each
-    mode (time per instance), against the one-at-a-time loop of the others
-    (none has a multi-instance API) over the instances of (a);
+    mode and thread setting (time per instance), against the one-at-a-time
+    loop of the others (none has a multi-instance API) over the instances of
+    (a);
 (c) agreement, over ``--n`` synthetic scenes and ``--n`` random-ray
     instances (``random_rays(5)``; some rays point backwards, which the
     projective constraint does not mind, and OpenCV gets ``x / z`` of them
-    as well): how many of each peer's essential matrices match one of our
+    as well), ours in the default mode with ``threads=1`` in ``--workers``
+    processes: how many of each peer's essential matrices match one of our
     real ones up to sign and scale (relative Frobenius distance <
-    ``--agree-tol``), how many of ours match one of theirs, the instances
-    whose sets agree exactly, the poses of ``relpose_5pt`` against our
-    positive solutions, and on the scenes whether the true E (from the
+    ``--agree-tol``), how many of ours match one of theirs, whether a peer
+    matrix we lack solves the instance (a solution we would miss), the
+    instances whose sets agree exactly, the poses of ``relpose_5pt`` against
+    our positive solutions, and on the scenes whether the true E (from the
     scene's R and b) is among each method's solutions -- the check of the
     conventions: ours ``x_r^T E x_l = 0`` is OpenCV's ``p2^T E p1 = 0``
     with ``points1 = left``; PoseLib's ``x2^T E x1 = 0`` with ``x2 ~ R x1 +
@@ -40,7 +52,7 @@ missing ones are skipped and the report says so.
 
 Usage::
 
-    python -m studies.performance [--n 1000] [--n-single 200] [--batch 500] [--reps 20]
+    python -m studies.performance [--n 1000] [--n-single 500] [--batch 2000] [--reps 20]
         [--seed 0] [--workers 2]
 """
 
@@ -56,12 +68,22 @@ from relori import (global_search, random_rays, refine, solve_five_point, solve_
 from relori import quaternion as quat
 from relori import solutions as sol
 
+from .fivepoint_reliability import quantile_ci
 from ._common import (Progress, child_seed, fraction_cell, int_seed, machine_description,
                       markdown_table, median_ci, make_parser, new_figure, run_tasks, save_figure,
                       write_report)
 
 NAME = "performance"
-MODES = ("default", "symmetric", "parameter")
+MODES = ("parameter", "symmetric", "linear_product")
+DEFAULT_MODE = "parameter"
+TRACKED = {"parameter": 10, "symmetric": 10, "linear_product": 20}    # paths tracked per instance
+#: our timed variants: key -> (mode, threads); None is the default (every core of the process)
+OURS = {m + suffix: (m, th) for m in MODES for suffix, th in (("", None), ("_t1", 1))}
+BASE = DEFAULT_MODE           # the key of our default mode with the default threads
+TARGET_MEDIAN = 0.5e-3        # s, one instance, default mode, on 2 cores
+TARGET_P90 = 0.8e-3           # s
+TARGET_POSELIB_RATIO = 40.0   # ours default / PoseLib essential_matrix_5pt, paired
+AGREE_THREADS = 1             # compiled-tracker threads in the agreement workers
 TRUTH_TOL = 1e-6
 KINDS = {"scene": "scenes", "random": "random rays"}
 ACCURATE_RESIDUAL = 1e-10   # solution_residual of a matrix that solves the instance
@@ -111,10 +133,12 @@ def _pl_poses(poselib, L, R):
 
 def methods(available: dict) -> list:
     """(key, label, family) of every method timed in this run."""
-    m = [("default", "ours, default mode (20 paths)", "ours"),
-         ("symmetric", "ours, symmetric mode (10 paths)", "ours"),
-         ("parameter", "ours, parameter mode (10 paths)", "ours"),
-         ("refine", "Horn iterative: refine from perturbed truth", "iterative"),
+    m = []
+    for key, (mode, th) in OURS.items():
+        what = "default mode, " if mode == DEFAULT_MODE else ""
+        m.append((key, f"ours, {mode} ({what}{TRACKED[mode]} paths), "
+                       + ("default threads" if th is None else f"threads={th}"), "ours"))
+    m += [("refine", "Horn iterative: refine from perturbed truth", "iterative"),
          ("global_search", "Horn iterative: global_search, 60 icosahedral starts", "iterative")]
     if "opencv" in available:
         m += [("cv_ransac", "OpenCV findEssentialMat, RANSAC (five points)", "closed form"),
@@ -225,7 +249,8 @@ def agreement_chunk(kind, seed, c, lo, hi, tol):
             for i in range(lo, hi)]
     L = np.stack([a[0] for a in inst])
     R = np.stack([a[1] for a in inst])
-    res = solve_five_point_batch(L, R, seed=int_seed(child_seed(seed, _SOLVE_AGREE, c + (0 if kind == "scene" else 10 ** 6))))
+    res = solve_five_point_batch(L, R, seed=int_seed(child_seed(seed, _SOLVE_AGREE, c + (0 if kind == "scene" else 10 ** 6))),
+                                 threads=AGREE_THREADS)
     peers_E = {}
     if "opencv" in avail:
         cv2 = avail["opencv"][0]
@@ -328,7 +353,8 @@ def _callables(avail, L, R, scene, seed, i, perturb):
     rays = scene.rays
     s = int_seed(child_seed(seed, _SOLVE_SINGLE, i))
     q0 = _perturbed_start(seed, i, scene.q, perturb)
-    calls = {m: (lambda m=m: solve_five_point(L, R, seed=s, mode=m)) for m in MODES}
+    calls = {k: (lambda m=m, th=th: solve_five_point(L, R, seed=s, mode=m, threads=th))
+             for k, (m, th) in OURS.items()}
     calls["refine"] = lambda: refine(rays, q0, weights="unit")
     calls["global_search"] = lambda: global_search(rays, "icosahedral", weights="unit")
     if "opencv" in avail:
@@ -346,7 +372,7 @@ def part_single(seed, n, reps, perturb, avail, quiet):
     meth = [m[0] for m in methods(avail)]
     fast = {k for k, _, fam in methods(avail) if fam == "closed form"}
     T = {m: np.zeros(n) for m in meth}
-    checks = dict(ok={m: 0 for m in MODES}, refine_truth=0, refine_success=0, gs_all=0, gs_truth=0,
+    checks = dict(ok={k: 0 for k in OURS}, refine_truth=0, refine_success=0, gs_all=0, gs_truth=0,
                   n_E=[])
     # warm-up (imports, caches, the parameter mode's generic instance)
     L, R, sc = scene_instance(seed, _SINGLE, 10 ** 6)
@@ -364,9 +390,9 @@ def part_single(seed, n, reps, perturb, avail, quiet):
             for _ in range(k):
                 out[m] = calls[m]()
             T[m][i] = (time.perf_counter() - t) / k
-        for m in MODES:
-            checks["ok"][m] += out[m].status == "ok"
-        Eo = ours_real_E(out["default"])
+        for k in OURS:
+            checks["ok"][k] += out[k].status == "ok"
+        Eo = ours_real_E(out[BASE])
         checks["n_E"].append(len(Eo))
         r = out["refine"]
         checks["refine_success"] += bool(r.success)
@@ -386,13 +412,13 @@ def part_batch(seed, B, quiet):
     out = {}
     L, R, _ = zip(*(scene_instance(seed, _BATCH, i) for i in range(B)))
     L, R = np.stack(L), np.stack(R)
-    for m in MODES:
+    for k, (m, th) in OURS.items():
         if not quiet:
-            print(f"[batch] {m} mode, {B} instances", file=sys.stderr, flush=True)
-        solve_five_point_batch(L[:2], R[:2], seed=0, mode=m)        # warm-up
+            print(f"[batch] {m} mode, threads={th or 'default'}, {B} instances", file=sys.stderr, flush=True)
+        solve_five_point_batch(L[:2], R[:2], seed=0, mode=m, threads=th)        # warm-up
         t = time.perf_counter()
-        res = solve_five_point_batch(L, R, seed=int_seed(child_seed(seed, _SOLVE_BATCH)), mode=m)
-        out[m] = dict(time=time.perf_counter() - t, ok=sum(r.status == "ok" for r in res), B=B)
+        res = solve_five_point_batch(L, R, seed=int_seed(child_seed(seed, _SOLVE_BATCH)), mode=m, threads=th)
+        out[k] = dict(time=time.perf_counter() - t, ok=sum(r.status == "ok" for r in res), B=B)
     return out
 
 
@@ -411,6 +437,11 @@ def _ratio(x):
     return f"{x:.3g}x"
 
 
+def _verdict_ci(lo, hi, target):
+    """An upper-bound target against a 95% interval: met, not met or undecided."""
+    return "met" if hi <= target else ("not met" if lo > target else "undecided (the interval contains it)")
+
+
 def paired(a, b):
     """Median of per-instance ratios a/b and its 95% interval."""
     return median_ci(np.asarray(a) / np.asarray(b))
@@ -421,24 +452,37 @@ def _report(args, argv, avail, single, batch, agree, machine, elapsed):
     label = {k: lab for k, lab, _ in meth}
     T = single["times"]
     n = single["n"]
-    base = T["default"]
+    base = T[BASE]
     ref_key = "pl_essential" if "pl_essential" in T else ("cv_ransac" if "cv_ransac" in T else None)
+    cores = machine["usable_cpus"]
     rows = []
-    # ---- claims / headline rows
-    med, (lo, hi) = median_ci(base)
-    rows.append(("ours, default mode, one instance: median time", "—",
-                 _t(med), f"[{_t(lo)}, {_t(hi)}]", "measured"))
-    if ref_key:
-        r, (rlo, rhi) = paired(base, T[ref_key])
-        rows.append((f"ours default / {label[ref_key]}, one instance (paired per-instance ratio)",
-                     "a closed form is ~1000x faster (issue 4 quotes 20 µs)", _ratio(r),
-                     f"[{_ratio(rlo)}, {_ratio(rhi)}]", "measured"))
-        bm = min(MODES, key=lambda m: batch[m]["time"])
-        bb = batch[bm]["time"] / batch[bm]["B"]
-        pl_mean = float(np.mean(T[ref_key]))
-        rows.append((f"ours, fastest batched mode ({bm}, batch of {batch[bm]['B']}), per instance / "
-                     f"{label[ref_key]} in a loop (mean)", "—", _ratio(bb / pl_mean), "—", "measured"))
+    # ---- targets: one instance in the default mode
+    for key, where in ((BASE, f"default threads ({cores} cores{'' if cores == 2 else '; the target is on 2'})"),
+                       (BASE + "_t1", "threads=1 (one core; the target is on 2)")):
+        med, (lo, hi) = median_ci(T[key])
+        rows.append((f"ours, default mode ({DEFAULT_MODE}), one instance, {where}: median time",
+                     f"<= {_t(TARGET_MEDIAN)} on 2 cores", f"{_t(med)} ({med / TARGET_MEDIAN:.2f}x the target)",
+                     f"[{_t(lo)}, {_t(hi)}]", _verdict_ci(lo, hi, TARGET_MEDIAN)))
+        p90, (lo, hi) = quantile_ci(T[key], 0.9)
+        rows.append((f"ours, default mode, one instance, {where}: 90th percentile",
+                     f"<= {_t(TARGET_P90)} on 2 cores", f"{_t(p90)} ({p90 / TARGET_P90:.2f}x the target)",
+                     f"[{_t(lo)}, {_t(hi)}]", _verdict_ci(lo, hi, TARGET_P90)))
+    if "pl_essential" in T:
+        for key, where in ((BASE, "default threads"), (BASE + "_t1", "threads=1")):
+            r, (rlo, rhi) = paired(T[key], T["pl_essential"])
+            rows.append((f"ours default mode ({where}) / {label['pl_essential']}, one instance "
+                         "(paired per-instance ratio)", f"<= {TARGET_POSELIB_RATIO:g}x", _ratio(r),
+                         f"[{_ratio(rlo)}, {_ratio(rhi)}]", _verdict_ci(rlo, rhi, TARGET_POSELIB_RATIO)))
     else:
+        rows.append((f"ours default / PoseLib essential_matrix_5pt, one instance", f"<= {TARGET_POSELIB_RATIO:g}x",
+                     "PoseLib not installed", "—", "not judged (skipped)"))
+    if ref_key:
+        bm = min(OURS, key=lambda k: batch[k]["time"])
+        bb = batch[bm]["time"] / batch[bm]["B"]
+        ref_mean = float(np.mean(T[ref_key]))
+        rows.append((f"ours, fastest batch ({label[bm]}, batch of {batch[bm]['B']}), per instance / "
+                     f"{label[ref_key]} in a loop (mean)", "—", _ratio(bb / ref_mean), "—", "measured"))
+    if not avail:
         rows.append(("closed-form peers", "optional", "none installed: OpenCV and PoseLib skipped", "—", "skipped"))
     r, (rlo, rhi) = paired(T["global_search"], base)
     rows.append(("Horn's global_search (60 starts) / ours default, one instance",
@@ -481,23 +525,25 @@ def _report(args, argv, avail, single, batch, agree, machine, elapsed):
     trows = []
     for k, lab, fam in meth:
         med, (lo, hi) = median_ci(T[k])
+        p90 = float(np.quantile(T[k], 0.9))
         r, (rlo, rhi) = paired(T[k], base)
         if ref_key:
             rp, (rplo, rphi) = paired(T[k], T[ref_key])
             vs_ref = f"{_ratio(rp)} [{_ratio(rplo)}, {_ratio(rphi)}]"
         else:
             vs_ref = "—"
-        if k in MODES:
+        if k in OURS:
             b = batch[k]
             bcell = f"{_t(b['time'] / b['B'])} ({b['B'] / b['time']:.0f}/s, {b['ok']}/{b['B']} ok)"
             bratio = _ratio((b["time"] / b["B"]) / float(np.median(base)))
         else:
             bcell = f"{_t(float(np.mean(T[k])))} (loop, mean)"
             bratio = _ratio(float(np.mean(T[k])) / float(np.median(base)))
-        trows.append((lab, fam, f"{_t(med)} [{_t(lo)}, {_t(hi)}]", f"{_ratio(r)} [{_ratio(rlo)}, {_ratio(rhi)}]",
-                      vs_ref, bcell, bratio))
+        trows.append((lab, fam, f"{_t(med)} [{_t(lo)}, {_t(hi)}]", _t(p90),
+                      f"{_ratio(r)} [{_ratio(rlo)}, {_ratio(rhi)}]", vs_ref, bcell, bratio))
     ttable = markdown_table(
-        ["method", "family", "one instance: median [95%]", "/ ours default (paired median [95%])",
+        ["method", "family", "one instance: median [95%]", "90th percentile",
+         "/ ours default (paired median [95%])",
          f"/ {label[ref_key] if ref_key else 'closed form'} (paired)",
          "many instances: time per instance", "/ ours default one-instance median"], trows)
     ch = single["checks"]
@@ -505,7 +551,9 @@ def _report(args, argv, avail, single, batch, agree, machine, elapsed):
     tnotes = [
         f"{n} noise-free five-point synthetic scenes, every method on every instance in turn "
         f"(closed-form calls repeated {single['reps']} times per instance and averaged); ours "
-        f"complete (status ok): " + ", ".join(f"{m} {ch['ok'][m]}/{n}" for m in MODES) + ". "
+        f"complete (status ok): " + ", ".join(f"{k} {ch['ok'][k]}/{n}" for k in OURS) + ". "
+        f"'Ours default' is the {DEFAULT_MODE} mode with the default threads (every core of the process, "
+        f"{cores} here; `threads=None`); the threads=1 rows are the same on one thread. "
         f"`refine` from the truth rotated by {args.perturb} rad about a random axis (best baseline "
         f"for that rotation, unit weights): converged {ch['refine_success']}/{n}, to the true "
         f"rotation {ch['refine_truth']}/{n} (five pairs have up to ten real solutions, so a start "
@@ -515,7 +563,7 @@ def _report(args, argv, avail, single, batch, agree, machine, elapsed):
         f"Our real essential matrices per scene: mean {nE.mean():.2f}, range {nE.min()}–{nE.max()}.",
         "",
         "Batched rows: ours is `solve_five_point_batch` on "
-        f"{batch['default']['B']} other scenes in one call per mode; the others have no "
+        f"{batch[BASE]['B']} other scenes in one call per mode and thread setting; the others have no "
         "multi-instance API, so their row is the mean over the one-at-a-time loop of part (a). "
         "Ratios are paired: for each instance the method's time over the other's on the same "
         "instance, measured seconds apart; the median of those ratios and its distribution-free "
@@ -593,8 +641,8 @@ def _report(args, argv, avail, single, batch, agree, machine, elapsed):
         "Reproduce: timing scene i is `synthetic_scene(5, rng=SeedSequence(seed, spawn_key=(0, i)))`, "
         "batch scene i spawn key (2, i), agreement scene i (4, i), random instance i "
         "`random_rays(5, rng=SeedSequence(seed, spawn_key=(5, i)))`; agreement chunks carry their own "
-        "solver seeds, so the counts do not depend on --workers; timings run in the main process "
-        "after the agreement part.")
+        f"solver seeds and solve with `threads={AGREE_THREADS}`, so the counts do not depend on --workers; "
+        "timings run in the main process after the agreement part.")
     return write_report(NAME, args.out, "Performance: our five-point solver, Horn's iteration and the closed-form peers",
                         argv, args, sections, figure=not args.no_plot, machine=machine, elapsed=elapsed)
 
@@ -619,9 +667,11 @@ def _plot(args, avail, single, batch, agree):
     a1.boxplot(data, orientation="horizontal", whis=(5, 95), showfliers=False)
     a1.set_yticks(np.arange(1, len(keys) + 1), keys)
     a1.invert_yaxis()
-    for j, m in enumerate(MODES):
+    for j, m in enumerate(k for k in keys if k in OURS):
         b = batch[m]
         a1.plot([b["time"] / b["B"]], [j + 1], "r^", ms=6, label="ours batched, per instance" if j == 0 else None)
+    a1.axvline(TARGET_MEDIAN, color="k", ls="--", lw=1, label="target: default mode, median (0.5 ms)")
+    a1.axvline(TARGET_P90, color="k", ls=":", lw=1, label="target: default mode, p90 (0.8 ms)")
     a1.set_xscale("log")
     a1.set_xlabel(f"seconds per instance ({single['n']} scenes; box 25–75%, whiskers 5–95%)")
     a1.set_title("time per five-point instance")
@@ -652,8 +702,8 @@ def _plot(args, avail, single, batch, agree):
 def main(argv=None) -> dict:
     p = make_parser(NAME, __doc__.split("\n\n")[0], n_default=1000,
                     n_help="instances per kind (scenes, random rays) for the agreement part")
-    p.add_argument("--n-single", type=int, default=200, help="scenes timed one at a time (default 200)")
-    p.add_argument("--batch", type=int, default=500, help="batch size for our batched timings (default 500)")
+    p.add_argument("--n-single", type=int, default=500, help="scenes timed one at a time (default 500)")
+    p.add_argument("--batch", type=int, default=2000, help="batch size for our batched timings (default 2000)")
     p.add_argument("--reps", type=int, default=20,
                    help="repetitions of each closed-form call per instance (default 20)")
     p.add_argument("--perturb", type=float, default=0.05,
@@ -682,13 +732,17 @@ def main(argv=None) -> dict:
     T = single["times"]
     return dict(markdown=md, figure=png, peers=sorted(avail), methods=[m[0] for m in methods(avail)],
                 single_median={k: float(np.median(v)) for k, v in T.items()},
-                batch_per_instance={m: batch[m]["time"] / batch[m]["B"] for m in MODES},
-                batch_ok={m: batch[m]["ok"] for m in MODES},
+                single_p90={k: float(np.quantile(v, 0.9)) for k, v in T.items()},
+                batch_per_instance={k: batch[k]["time"] / batch[k]["B"] for k in OURS},
+                batch_ok={k: batch[k]["ok"] for k in OURS},
                 single_ok=dict(single["checks"]["ok"]),
                 agreement={kind: {k: {f: v[f] for f in ("n_theirs", "n_ours", "theirs_in_ours",
                                                          "ours_in_theirs", "same", "truth")}
                                   for k, v in agree[kind]["peers"].items()} for kind in agree},
-                ours_truth=agree["scene"]["ours_truth"], n_agree=agree["scene"]["n"])
+                ours_truth=agree["scene"]["ours_truth"], n_agree=agree["scene"]["n"],
+                poselib_ratio=(float(np.median(T[BASE] / T["pl_essential"])) if "pl_essential" in T else None),
+                missed={kind: {k: v["unmatched_accurate"] for k, v in agree[kind]["peers"].items()}
+                        for kind in agree})
 
 
 if __name__ == "__main__":
