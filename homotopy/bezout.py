@@ -113,6 +113,12 @@ def group_assignments(degrees, dimensions):
         only groups in which the equation has positive degree.
     """
     D = np.asarray(degrees, dtype=np.int64)
+    return list(_group_assignments(tuple(map(tuple, D.tolist())), tuple(int(n) for n in dimensions)))
+
+
+@lru_cache(maxsize=256)
+def _group_assignments(D, dimensions):
+    D = np.array(D, dtype=np.int64).reshape(len(D), -1)
     out = []
 
     def rec(k, remaining, acc):
@@ -127,8 +133,8 @@ def group_assignments(degrees, dimensions):
                 acc.pop()
                 remaining[g] += 1
 
-    rec(0, [int(n) for n in dimensions], [])
-    return out
+    rec(0, list(dimensions), [])
+    return tuple(out)
 
 
 def _set_partitions(items):

@@ -42,6 +42,7 @@ Appl. Math. Comput. 29 (1989).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -85,10 +86,15 @@ class WorkingSystem:
     def dimensions(self):
         return [len(g) - 1 for g in self.groups]
 
-    @property
+    @cached_property
     def degrees(self) -> np.ndarray:
         """Degree of each working equation in each working group."""
         return self.system.group_degrees([VariableGroup(g, True) for g in self.groups])
+
+    @cached_property
+    def max_degree(self) -> int:
+        """Largest total degree of a working equation."""
+        return int(self.system.degrees.max()) if self.system.n_equations else 0
 
     def to_original(self, X) -> np.ndarray:
         """Map working points (..., n) to original coordinates (..., n_original).
@@ -142,48 +148,83 @@ def homogenize(system: PolynomialSystem, mode: str = "multihomogeneous", rng=Non
     -------
     WorkingSystem
     """
+    if mode not in ("multihomogeneous", "total_degree"):
+        raise ValueError(f"mode must be 'multihomogeneous' or 'total_degree', got {mode!r}")
     if not system.is_square:
         raise ValueError(
             f"system must be square: {system.n_equations} equations for a solution space of "
             f"dimension {sum(g.dimension for g in system.groups)}")
-    E = system.term_exponents
-    eq = system.term_equation
+    plan = _working_plan(system, mode)
     coef = system.term_coefficients
     L = system.term_parameter_coefficients
+    if plan.extra_groups:                  # total degree: dehomogenise projective groups at random
+        if rng is None:
+            raise ValueError("rng: needed to dehomogenise projective groups")
+        extra = []
+        for size in plan.extra_groups:
+            a = rng.standard_normal(size) + 1j * rng.standard_normal(size)
+            extra.append(np.concatenate([a, [-1.0]]))
+        coef = np.concatenate([coef] + extra)
+        L = np.concatenate([L, np.zeros((len(coef) - len(L), L.shape[1]), dtype=np.complex128)], axis=0)
+    coef = coef[plan.order]
+    L = L[plan.order]
+    ws = PolynomialSystem._from_terms(plan.exponents, plan.equation, coef, plan.n_equations,
+                                      plan.vgroups, variables=list(system.variables) + plan.extra_names,
+                                      term_parameter_coefficients=L, parameters=system.parameters)
+    return WorkingSystem(system=ws, groups=plan.groups, original=system, homogenizer=plan.homogenizer,
+                         added_equations=len(plan.extra_groups))
+
+
+@dataclass(frozen=True)
+class _WorkingPlan:
+    """The coefficient-free part of :func:`homogenize` for one system structure (cached)."""
+
+    exponents: np.ndarray      # (T', n) working exponents, terms grouped by equation
+    equation: np.ndarray       # (T',)
+    order: np.ndarray          # (T',) original (and added) term of each working term
+    n_equations: int
+    groups: tuple
+    vgroups: tuple
+    homogenizer: tuple
+    extra_groups: tuple        # sizes of the projective groups dehomogenised at random
+    extra_names: list
+
+
+_WORKING_PLANS: dict = {}
+
+
+def _working_plan(system, mode) -> _WorkingPlan:
+    key = (mode, system.term_exponents.shape, system.term_exponents.tobytes(),
+           system.term_equation.tobytes(), system.n_equations,
+           tuple((g.indices, g.projective) for g in system.groups))
+    plan = _WORKING_PLANS.get(key)
+    if plan is not None:
+        return plan
+    E = system.term_exponents
+    eq = system.term_equation
     n0 = system.n_variables
-    added = 0
+    extra_groups = []
     if mode == "total_degree":
         groups0 = [VariableGroup(tuple(range(n0)), False)]
-        extra_e, extra_c, extra_eq = [], [], []
+        extra_e, extra_eq = [], []
         k = system.n_equations
         for g in system.groups:
             if g.projective:
-                if rng is None:
-                    raise ValueError("rng: needed to dehomogenise projective groups")
-                a = rng.standard_normal(len(g.indices)) + 1j * rng.standard_normal(len(g.indices))
-                for i, j in enumerate(g.indices):
+                for j in g.indices:
                     e = np.zeros(n0, dtype=np.int64)
                     e[j] = 1
                     extra_e.append(e)
-                    extra_c.append(a[i])
                     extra_eq.append(k)
                 extra_e.append(np.zeros(n0, dtype=np.int64))
-                extra_c.append(-1.0)
                 extra_eq.append(k)
+                extra_groups.append(len(g.indices))
                 k += 1
-                added += 1
         if extra_e:
             E = np.concatenate([E, np.array(extra_e)], axis=0)
-            coef = np.concatenate([coef, np.array(extra_c, dtype=np.complex128)])
             eq = np.concatenate([eq, np.array(extra_eq)])
-            L = np.concatenate([L, np.zeros((len(extra_e), L.shape[1]), dtype=np.complex128)], axis=0)
-        n_eq = system.n_equations + added
-    elif mode == "multihomogeneous":
-        groups0 = list(system.groups)
-        n_eq = system.n_equations
     else:
-        raise ValueError(f"mode must be 'multihomogeneous' or 'total_degree', got {mode!r}")
-
+        groups0 = list(system.groups)
+    n_eq = system.n_equations + len(extra_groups)
     n_aff = sum(1 for g in groups0 if not g.projective)
     n = n0 + n_aff
     Ew = np.zeros((E.shape[0], n), dtype=np.int64)
@@ -203,16 +244,18 @@ def homogenize(system: PolynomialSystem, mode: str = "multihomogeneous", rng=Non
         groups.append(tuple(idx) + (h,))
         homog.append(h)
         h += 1
-    names = list(system.variables) + [f"h{j}" for j in range(n_aff)]
-    exps = [Ew[eq == k] for k in range(n_eq)]
-    coefs = [coef[eq == k] for k in range(n_eq)]
-    pcs = [L[eq == k] for k in range(n_eq)] if system.n_parameters else None
-    ws = PolynomialSystem(exps, coefs, variables=names,
-                          groups=[VariableGroup(g, True) for g in groups],
-                          parameter_coefficients=pcs,
-                          parameters=system.parameters if system.n_parameters else None)
-    return WorkingSystem(system=ws, groups=tuple(groups), original=system,
-                         homogenizer=tuple(homog), added_equations=added)
+    order = np.argsort(eq, kind="stable")
+    vgroups = tuple(VariableGroup(g, True) for g in groups)
+    # the working system is multihomogeneous in its groups: check once, as the constructor would
+    PolynomialSystem([Ew[eq == k] for k in range(n_eq)], [np.ones(int((eq == k).sum())) for k in range(n_eq)],
+                     groups=vgroups)
+    plan = _WorkingPlan(exponents=Ew[order], equation=eq[order], order=order, n_equations=n_eq,
+                        groups=tuple(groups), vgroups=vgroups, homogenizer=tuple(homog),
+                        extra_groups=tuple(extra_groups), extra_names=[f"h{j}" for j in range(n_aff)])
+    if len(_WORKING_PLANS) > 256:
+        _WORKING_PLANS.clear()
+    _WORKING_PLANS[key] = plan
+    return plan
 
 
 def random_patches(groups, n, rng) -> np.ndarray:

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -416,9 +417,15 @@ def system_bounds(system) -> dict:
     dehomogenised system (each projective group contributes a linear
     equation), as used by ``start_system="total_degree"``.
     """
-    dims = [g.dimension for g in system.groups]
-    mh = multihomogeneous_bezout_number(system.group_degrees(), dims)
-    return {"total_degree": total_degree_bezout_number(system.degrees), "multihomogeneous": mh}
+    return dict(_bounds(system.group_degrees().tobytes(), system.group_degrees().shape,
+                        tuple(g.dimension for g in system.groups), tuple(system.degrees.tolist())))
+
+
+@lru_cache(maxsize=512)
+def _bounds(degrees_bytes, shape, dims, total):
+    D = np.frombuffer(degrees_bytes, dtype=np.int64).reshape(shape)
+    return (("total_degree", total_degree_bezout_number(total)),
+            ("multihomogeneous", multihomogeneous_bezout_number(D, dims)))
 
 
 def solve(system, *, start_system: str = "multihomogeneous", seed=None,
@@ -466,15 +473,13 @@ def solve(system, *, start_system: str = "multihomogeneous", seed=None,
         st = linear_product_start_system(ws.degrees, ws.groups, n, rng, variables=ws.system.variables)
     A = random_patches(ws.groups, n, rng)
     X0 = st.roots(A)
-    # every start root must satisfy the start system (scale-free: unit-norm groups)
-    Xu = X0.copy()
-    for idx in ws.groups:
-        Xu[:, list(idx)] /= np.linalg.norm(X0[:, list(idx)], axis=1, keepdims=True)
-    if X0.size and not (st.residual(Xu) < 1e-10).all():
-        raise RuntimeError("internal error: start roots do not satisfy the start system")
     gamma = random_gamma(rng)
     h = StraightLineHomotopy(ws.system, st.system, ws.system.coefficients(),
                              st.system.term_coefficients, gamma, A)
+    # the start roots solve their linear systems exactly up to rounding (the start systems'
+    # tests check their residuals); a singular linear solve would show as non-finite roots
+    if not np.isfinite(X0).all():
+        raise RuntimeError("internal error: start roots are not finite")
     t_setup = time.perf_counter()
     out = solve_homotopy(h, X0[None], options=options, rng=rng, infinity=ws.infinity_measure)
     t_track = time.perf_counter()

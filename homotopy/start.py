@@ -25,6 +25,7 @@ B.3 (80)-(81) and App. C.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from itertools import product
 
 import numpy as np
@@ -136,29 +137,99 @@ def linear_product_start_system(degrees, groups, n, rng, variables=None) -> Star
     Returns
     -------
     StartSystem
+
+    Notes
+    -----
+    Everything that depends only on the degrees and groups (the expanded
+    monomials, which factors make each coefficient, which forms each root
+    solves) is computed once per structure and cached; a call draws the
+    random forms and does array arithmetic.
     """
     D = np.asarray(degrees, dtype=np.int64)
     groups = tuple(tuple(int(i) for i in g) for g in groups)
-    forms = []
-    exps, coefs = [], []
-    for k in range(D.shape[0]):
-        fk = []
-        all_factors = []
-        for g, idx in enumerate(groups):
-            L = _random_complex(rng, (int(D[k, g]), len(idx)))
-            fk.append(L)
-            for row in L:
-                full = np.zeros(n, dtype=np.complex128)
-                full[list(idx)] = row
-                all_factors.append(full)
-        forms.append(tuple(fk))
-        e, c = _expand_products(all_factors, n)
-        exps.append(e)
-        coefs.append(c / np.linalg.norm(c))
-    system = PolynomialSystem(exps, coefs, variables=variables,
-                              groups=[_proj(g) for g in groups])
-    return StartSystem(system=system, kind="linear_product", groups=groups, forms=tuple(forms),
+    plan = _linear_product_plan(tuple(map(tuple, D.tolist())), groups, int(n))
+    forms_g = [_random_complex(rng, (plan.n_factors[g], len(idx))) for g, idx in enumerate(groups)]
+    # one row per factor over all working variables, plus a row of ones for padding
+    rows = np.zeros(plan.n_rows * n, dtype=np.complex128)
+    for g in range(len(groups)):
+        rows[plan.factor_flat[g]] = forms_g[g].ravel()
+    rows[-n:] = 1.0
+    vals = rows[plan.combo_flat].prod(axis=1)                           # (combos,)
+    coef = np.zeros(plan.n_terms, dtype=np.complex128)
+    np.add.at(coef, plan.combo_term, vals)
+    norm = np.sqrt(np.bincount(plan.term_eq, weights=np.abs(coef) ** 2, minlength=D.shape[0]))
+    coef /= norm[plan.term_eq]
+    system = PolynomialSystem._from_terms(plan.exponents, plan.term_eq, coef, D.shape[0],
+                                          plan.vgroups, variables=variables)
+    forms = tuple(tuple(forms_g[g][plan.eq_factor_slice[k][g]] for g in range(len(groups)))
+                  for k in range(D.shape[0]))
+    return StartSystem(system=system, kind="linear_product", groups=groups, forms=forms,
                        degrees=tuple(map(tuple, D.tolist())))
+
+
+@dataclass(frozen=True)
+class _LinearProductPlan:
+    """The coefficient-free structure of a linear-product start system (cached per structure)."""
+
+    n_factors: tuple          # per group, the number of linear factors over all equations
+    factor_row: tuple         # per group, the row of each factor in the factor table
+    eq_factor_slice: tuple    # per equation and group, the slice of that group's factors
+    n_rows: int               # factors + 1 (the padding row of ones)
+    exponents: np.ndarray     # (T, n) expanded monomials
+    term_eq: np.ndarray       # (T,)
+    combo_row: np.ndarray     # (C, d_max) factor rows of each product of one variable per factor
+    combo_var: np.ndarray     # (C, d_max) the variable taken from each factor
+    combo_term: np.ndarray    # (C,) the term each product contributes to
+    combo_flat: np.ndarray    # (C, d_max) the same as flat indices into the (rows x n) factor table
+    factor_flat: tuple        # per group, flat indices of its factors' entries in that table
+    vgroups: tuple            # the groups as projective VariableGroups
+
+    @property
+    def n_terms(self) -> int:
+        return len(self.term_eq)
+
+
+@lru_cache(maxsize=128)
+def _linear_product_plan(degrees, groups, n) -> _LinearProductPlan:
+    D = np.array(degrees, dtype=np.int64).reshape(len(degrees), -1)
+    m = len(groups)
+    n_factors = [int(D[:, g].sum()) for g in range(m)]
+    offsets = np.concatenate([[0], np.cumsum(n_factors)])
+    factor_row = tuple(np.arange(offsets[g], offsets[g + 1]) for g in range(m))
+    pad = int(offsets[-1])
+    eq_factor_slice, first = [], [0] * m
+    for k in range(D.shape[0]):
+        eq_factor_slice.append(tuple(slice(first[g], first[g] + int(D[k, g])) for g in range(m)))
+        for g in range(m):
+            first[g] += int(D[k, g])
+    d_max = max(1, int(D.sum(axis=1).max()))
+    exps, term_eq, c_row, c_var, c_term = [], [], [], [], []
+    for k in range(D.shape[0]):
+        facs = [(int(offsets[g]) + eq_factor_slice[k][g].start + j, g)
+                for g in range(m) for j in range(int(D[k, g]))]
+        index = {}
+        for choice in product(*[groups[g] for _, g in facs]):
+            e = np.zeros(n, dtype=np.int64)
+            for v in choice:
+                e[v] += 1
+            key = e.tobytes()
+            if key not in index:
+                index[key] = len(exps)
+                exps.append(e)
+                term_eq.append(k)
+            c_row.append([r for r, _ in facs] + [pad] * (d_max - len(facs)))
+            c_var.append(list(choice) + [0] * (d_max - len(facs)))
+            c_term.append(index[key])
+    c_row = np.array(c_row, dtype=np.int64)
+    c_var = np.array(c_var, dtype=np.int64)
+    return _LinearProductPlan(
+        n_factors=tuple(n_factors), factor_row=factor_row, eq_factor_slice=tuple(eq_factor_slice),
+        n_rows=pad + 1, exponents=np.array(exps, dtype=np.int64).reshape(-1, n),
+        term_eq=np.array(term_eq, dtype=np.int64), combo_row=c_row, combo_var=c_var,
+        combo_term=np.array(c_term, dtype=np.int64), combo_flat=c_row * n + c_var,
+        factor_flat=tuple((factor_row[g][:, None] * n + np.array(groups[g])[None, :]).ravel()
+                          for g in range(m)),
+        vgroups=tuple(_proj(g) for g in groups))
 
 
 def _proj(idx):
@@ -166,33 +237,55 @@ def _proj(idx):
     return VariableGroup(tuple(idx), True)
 
 
+@lru_cache(maxsize=128)
+def _root_choices(degrees, groups):
+    """Per root (assignment x factor choice) and group, the (equation, factor) pairs that vanish."""
+    D = np.array(degrees, dtype=np.int64).reshape(len(degrees), -1)
+    dims = [len(g) - 1 for g in groups]
+    out = []
+    for a in group_assignments(D, dims):
+        for pick in product(*[range(int(D[k, a[k]])) for k in range(len(a))]):
+            out.append(tuple(tuple((k, pick[k]) for k in range(len(a)) if a[k] == g)
+                             for g in range(len(groups))))
+    return tuple(out)
+
+
 def _linear_product_roots(start: StartSystem, patches) -> np.ndarray:
     D = np.asarray(start.degrees, dtype=np.int64)
     groups = start.groups
     n = patches.shape[1]
-    dims = [len(g) - 1 for g in groups]
-    assignments = group_assignments(D, dims)
-    roots = []
-    for a in assignments:
-        # per equation, the choice of factor within its group
-        choices = [range(int(D[k, a[k]])) for k in range(len(a))]
-        for pick in product(*choices):
-            roots.append((a, pick))
-    if not roots:
+    selection = _root_selection(start.degrees, groups)
+    if selection is None:
         return np.zeros((0, n), dtype=np.complex128)
-    X = np.zeros((len(roots), n), dtype=np.complex128)
+    R = len(selection[0])
+    X = np.zeros((R, n), dtype=np.complex128)
     for g, idx in enumerate(groups):
         idx = list(idx)
         m = len(idx)
-        A = np.zeros((len(roots), m, m), dtype=np.complex128)
+        table = np.concatenate([start.forms[k][g] for k in range(D.shape[0])], axis=0)   # (F_g, m)
+        A = np.empty((R, m, m), dtype=np.complex128)
+        A[:, :m - 1, :] = table[selection[g]]
         A[:, m - 1, :] = patches[g, idx]
-        for r, (a, pick) in enumerate(roots):
-            rows = [start.forms[k][g][pick[k]] for k in range(len(a)) if a[k] == g]
-            A[r, :m - 1, :] = np.array(rows).reshape(m - 1, m)
-        rhs = np.zeros((len(roots), m), dtype=np.complex128)
-        rhs[:, m - 1] = 1.0
-        X[:, idx] = np.linalg.solve(A, rhs[..., None])[..., 0]
+        rhs = np.zeros((R, m, 1), dtype=np.complex128)
+        rhs[:, m - 1, 0] = 1.0
+        X[:, idx] = np.linalg.solve(A, rhs)[..., 0]
     return X
+
+
+@lru_cache(maxsize=128)
+def _root_selection(degrees, groups):
+    """Per group, (roots, dim) indices into the concatenated forms of that group: the factors
+    that vanish at each root (None when there are no roots)."""
+    choices = _root_choices(degrees, groups)
+    if not choices:
+        return None
+    D = np.array(degrees, dtype=np.int64).reshape(len(degrees), -1)
+    out = []
+    for g, idx in enumerate(groups):
+        base = np.concatenate([[0], np.cumsum(D[:, g])])
+        out.append(np.array([[base[k] + j for k, j in c[g]] for c in choices],
+                            dtype=np.int64).reshape(len(choices), len(idx) - 1))
+    return tuple(out)
 
 
 def total_degree_start_system(degrees, n, variables=None) -> StartSystem:
@@ -212,16 +305,22 @@ def total_degree_start_system(degrees, n, variables=None) -> StartSystem:
     degrees = tuple(int(d) for d in degrees)
     if len(degrees) != n - 1:
         raise ValueError(f"degrees: expected {n - 1} degrees for {n} working variables")
-    exps, coefs = [], []
-    for k, d in enumerate(degrees):
-        e = np.zeros((2, n), dtype=np.int64)
-        e[0, k] = d
-        e[1, n - 1] = d
-        exps.append(e)
-        coefs.append(np.array([1.0, -1.0], dtype=np.complex128) / np.sqrt(2.0))
-    system = PolynomialSystem(exps, coefs, variables=variables, groups=[_proj(range(n))])
+    exps, eq, coef = _total_degree_terms(degrees, n)
+    system = PolynomialSystem._from_terms(exps, eq, coef.copy(), len(degrees), [_proj(range(n))],
+                                          variables=variables)
     return StartSystem(system=system, kind="total_degree", groups=(tuple(range(n)),),
                        degrees=degrees)
+
+
+@lru_cache(maxsize=128)
+def _total_degree_terms(degrees, n):
+    k = len(degrees)
+    exps = np.zeros((2 * k, n), dtype=np.int64)
+    exps[2 * np.arange(k), np.arange(k)] = degrees
+    exps[2 * np.arange(k) + 1, n - 1] = degrees
+    eq = np.repeat(np.arange(k), 2)
+    coef = np.tile(np.array([1.0, -1.0], dtype=np.complex128) / np.sqrt(2.0), k)
+    return exps, eq, coef
 
 
 def _total_degree_roots(degrees, patch) -> np.ndarray:

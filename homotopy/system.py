@@ -140,6 +140,26 @@ class PolynomialSystem:
         self.groups = self._check_groups(groups)
         self._compiled = None
 
+    @classmethod
+    def _from_terms(cls, term_exponents, term_equation, term_coefficients, n_equations, groups,
+                    variables=None, term_parameter_coefficients=None, parameters=()):
+        """A system from already-checked term arrays (internal: no validation, no copies)."""
+        s = object.__new__(cls)
+        n = term_exponents.shape[1]
+        s.n_variables = n
+        s.variables = tuple(variables) if variables is not None else tuple(f"x{i}" for i in range(n))
+        s.n_equations = int(n_equations)
+        s.term_equation = term_equation
+        s.term_exponents = term_exponents
+        s.term_coefficients = term_coefficients
+        s.parameters = tuple(parameters)
+        s.n_parameters = len(s.parameters)
+        s.term_parameter_coefficients = (np.zeros((len(term_equation), 0), dtype=np.complex128)
+                                         if term_parameter_coefficients is None else term_parameter_coefficients)
+        s.groups = tuple(groups)
+        s._compiled = None
+        return s
+
     # ------------------------------------------------------------------ structure
     def _check_groups(self, groups):
         n = self.n_variables
