@@ -77,7 +77,8 @@ def _select_core():
 _core_ext = _select_core()
 
 __all__ = ["TrackerOptions", "TrackCode", "TrackState", "track", "track_waypoints", "refine",
-           "aligned_basis", "DEFAULT", "CONSERVATIVE", "FAST", "PREDICTORS", "default_threads"]
+           "aligned_basis", "PolynomialMap", "endpoint_report", "DEFAULT", "CONSERVATIVE", "FAST",
+           "PREDICTORS", "default_threads"]
 
 PREDICTORS = {"pade": 0, "taylor3": 1, "taylor2": 2, "euler": 3}
 
@@ -560,3 +561,97 @@ def aligned_basis(vectors, reference):
     ok = np.empty(V.shape[0], dtype=np.uint8)
     _core_ext.aligned_basis(V, R, out, ok)
     return out, ok.astype(bool)
+
+
+class PolynomialMap:
+    """A polynomial system compiled for fast evaluation at many points (any number of equations).
+
+    Parameters
+    ----------
+    system : PolynomialSystem
+        The polynomials (equations) to evaluate; groups are ignored.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from homotopy import PolynomialSystem
+    >>> f = PolynomialSystem([[[2, 0], [0, 1]], [[1, 1]], [[0, 0]]], [[1.0, 2.0], [3.0], [-1.0]])
+    >>> PolynomialMap(f)(np.array([[[2.0, 1.0]]])).real      # x^2 + 2y, 3xy, -1 at (2, 1)
+    array([[[ 6.,  6., -1.]]])
+    """
+
+    def __init__(self, system):
+        self._order = np.argsort(system.term_equation, kind="stable")
+        self.n_variables = system.n_variables
+        self.n_equations = system.n_equations
+        self.program = _core_ext.Program(np.ascontiguousarray(system.term_exponents[self._order]),
+                                         np.ascontiguousarray(system.term_equation[self._order]),
+                                         self.n_equations, None)
+        self._coefficients = _c(system.term_coefficients[self._order][None])
+
+    def coefficients(self, term_coefficients):
+        """The map's own coefficient layout of per-instance term coefficients (..., T)."""
+        return _c(np.asarray(term_coefficients)[..., self._order])
+
+    def __call__(self, x, coefficients=None):
+        """Values (N, P, m) at points x (N, P, n); coefficients (N or 1, T) in the map's layout."""
+        x = _points(x, self.n_variables, "x")
+        c = self._coefficients if coefficients is None else _c(coefficients, "coefficients")
+        out = np.empty(x.shape[:2] + (self.n_equations,), dtype=np.complex128)
+        _core_ext.evaluate_values(self.program, c, x, out)
+        return out
+
+
+_NO_MAP: dict = {}
+
+
+def endpoint_report(x, group_of, tol, observables=None, coefficients=None, image=None):
+    """Canonical representatives, realness and observables of points of a product of projective spaces.
+
+    Every group of every point (and of its image under the coordinate
+    permutation ``image``, appended as ``P`` more points) is scaled so that
+    ``v . v = 1`` (the bilinear form; by the Hermitian norm where
+    ``v . v`` nearly vanishes); its *realness* is the largest ``|Im v| / |v|``
+    over the groups.  A point whose realness is below its tolerance becomes
+    its real part, each group of unit norm with its first coordinate larger
+    than 1e-12 in magnitude positive (a canonical real representative).  The
+    observables are evaluated at the point so chosen.
+
+    Parameters
+    ----------
+    x : ndarray (N, P, n)
+    group_of : ndarray of int (n,)
+    tol : ndarray (N, P') with P' = P, or 2P with an image
+        Realness below which a point counts as real (negative: never).
+    observables : PolynomialMap, optional
+    coefficients : ndarray (N or 1, T), optional
+        The map's coefficients (default its own).
+    image : ndarray of int (n,), optional
+
+    Returns
+    -------
+    z : ndarray (N, P', n), realness : ndarray (N, P'), is_real : ndarray of bool (N, P'),
+    values : ndarray (N, P', m) (m = 0 without observables)
+    """
+    X = _c(x, "x")
+    N, P, n = X.shape
+    P2 = 2 * P if image is not None else P
+    if observables is None:
+        prog = _NO_MAP.get(n)
+        if prog is None:
+            prog = _NO_MAP[n] = _core_ext.Program(np.zeros((0, n), dtype=np.int64), np.zeros(0, dtype=np.int64),
+                                                  0, None)
+        c = np.zeros((1, 0), dtype=np.complex128)
+        m = 0
+    else:
+        prog, m = observables.program, observables.n_equations
+        c = observables._coefficients if coefficients is None else _c(coefficients, "coefficients")
+    z = np.empty((N, P2, n), dtype=np.complex128)
+    realness = np.empty((N, P2))
+    real = np.empty((N, P2), dtype=np.uint8)
+    values = np.empty((N, P2, m), dtype=np.complex128)
+    img = np.empty(0, dtype=np.int64) if image is None else np.ascontiguousarray(image, dtype=np.int64)
+    _core_ext.report(X, img, np.ascontiguousarray(group_of, dtype=np.int64),
+                     np.ascontiguousarray(np.broadcast_to(tol, (N, P2)), dtype=np.float64), prog, c, z,
+                     realness, real, values)
+    return z, realness, real.view(bool), values

@@ -67,7 +67,7 @@ from homotopy.homotopy import StraightLineHomotopy, homotopy_structure, random_g
 from homotopy.jumps import projective_distance
 from homotopy.result import STATUS_CODES, PathStatus, _STATUS_LIST, complex_pairs, format_table
 from homotopy.solve import SolverOptions, as_generator, solve_homotopy
-from homotopy.tracker import aligned_basis
+from homotopy.tracker import aligned_basis, endpoint_report
 from homotopy.start import StartSystem, linear_product_start_system, normalize_to_patches, _expand_products
 
 from . import coplanarity, quaternion as quat, solutions as sol
@@ -79,6 +79,7 @@ __all__ = ["five_point_system", "bq_system", "solve_five_point", "solve_five_poi
 MODES = ("parameter", "symmetric", "linear_product")
 _GROUPS = (tuple(range(4)), tuple(range(4, 8)))
 _SWAP = np.array([4, 5, 6, 7, 0, 1, 2, 3])
+_GROUP_OF = np.array([0, 0, 0, 0, 1, 1, 1, 1])
 TOTAL_DEGREE_BOUND = 64
 MULTIHOMOGENEOUS_BOUND = 20
 
@@ -713,27 +714,19 @@ def solve_five_point_batch(left, right=None, *, seed=None, mode: str = "paramete
     if threads is not None:
         options = replace(options, threads=int(threads))
     p = _parameters(L, Rr)
-    outs, qualities = [], []
+    outs = []
     t_setup = 0.0
     for a in range(0, len(L), chunk_size):
         ts = time.perf_counter()
         su = _setup(mode, p[a:a + chunk_size], rng)
-        qualities.append(su.quality)
         t_setup += time.perf_counter() - ts
         outs.append(solve_homotopy(su.homotopy, su.roots[None], options=options, rng=rng,
                                    symmetry=_swap if su.symmetric else None, quality=su.quality))
     out = outs[0] if len(outs) == 1 else {k: np.concatenate([o[k] for o in outs]) for k in outs[0]}
-    quality = None if qualities[0] is None else np.concatenate(qualities)
-    if su.symmetric:
-        for k in ("x", "start"):
-            out[k] = np.concatenate([out[k], _swap(out[k])], axis=1)
-        for k in ("status", "residual", "condition", "winding", "accepted", "rejected", "retracked"):
-            out[k] = np.concatenate([out[k], out[k]], axis=1)
     t2 = time.perf_counter()
     seed_rec = seed if not isinstance(seed, np.random.Generator) else None
-    Mn = (quality if quality is not None else _normalized_equations(p))[:, :80]
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):   # failed paths' rows
-        results = _classify(out, L, Rr, Mn, mode, seed_rec, certify, digits, real_tol, p)
+        results = _classify(out, L, Rr, mode, seed_rec, certify, digits, real_tol, p, su.symmetric)
     t3 = time.perf_counter()
     n = len(results)
     for r in results:
@@ -835,48 +828,74 @@ def _quadratic_forms():
     return C.reshape(16, 9), D.reshape(16, 3)
 
 
-def _classify(out, L, Rr, Mn, mode, seed, certify, digits, real_tol, p):
+@lru_cache(maxsize=None)
+def _observables():
+    """R(q) (9 entries), b = d q* (3) and E = [-b]_x R / sqrt(2) (9) as one polynomial map.
+
+    With ``q . q = d . d = 1`` these are the rotation matrix of IJCV (53), the
+    baseline of Rev (10) and the essential matrix of unit Frobenius norm
+    (``R R^T = I``, ``b . b = 1``); evaluated by the compiled core at every
+    endpoint (:func:`homotopy.tracker.endpoint_report`).
+    """
+    from homotopy.tracker import PolynomialMap
+    C, D = _quadratic_forms()
+    C = C.reshape(4, 4, 3, 3)
+    D = D.reshape(4, 4, 3)
+    S = _SKEW.reshape(3, 3, 3)                    # T(b)_ik = sum_l b_l S[l, i, k]
+    polys = [dict() for _ in range(21)]
+
+    def add(k, exps, c):
+        if c != 0.0:
+            polys[k][exps] = polys[k].get(exps, 0.0) + c
+
+    unit = np.eye(8, dtype=np.int64)
+    for i in range(4):
+        for j in range(4):
+            e = tuple(unit[i] + unit[j])
+            for r in range(9):
+                add(r, e, C[i, j].ravel()[r])                         # R_kl = q_i q_j C[i, j, k, l]
+            for k in range(3):
+                add(9 + k, tuple(unit[4 + i] + unit[j]), D[i, j, k])  # b_k = d_i q_j D[i, j, k]
+    K = np.einsum("abl,lik,cekj->abceij", D, S, C) / np.sqrt(2.0)     # E_ij = sum d_a q_b q_c q_e K
+    for a_ in range(4):
+        for b_ in range(4):
+            for c_ in range(4):
+                for e_ in range(4):
+                    ex = tuple(unit[4 + a_] + unit[b_] + unit[c_] + unit[e_])
+                    for ij in range(9):
+                        add(12 + ij, ex, K[a_, b_, c_, e_].ravel()[ij])
+    exps = [np.array(list(pk.keys()), dtype=np.int64).reshape(-1, 8) for pk in polys]
+    coefs = [np.array(list(pk.values())) for pk in polys]
+    return PolynomialMap(PolynomialSystem(exps, coefs))
+
+
+def _classify(out, L, Rr, mode, seed, certify, digits, real_tol, p, symmetric):
     """Classify the endpoints of all instances at once; one FivePointResult each.
 
-    Works on (N, P) arrays: the real test, unit/bilinear normalisation, sign
-    conventions, positivity (IJCV (2)-(5), both baseline signs), R, b, E and
-    twisted-pair partners are computed for every path of every instance with
-    vectorised numpy; only the final slicing into result objects loops.
-
-    A point of P^3 x P^3 is real when each group, scaled by the bilinear
-    ``1 / sqrt(v . v)``, has a negligible imaginary part (a real direction
-    times any complex factor becomes real, up to sign, under this scaling);
-    the same scaling gives complex solutions their ``q . q = d . d = 1``.
+    The compiled endpoint report gives, per solution (the tracked ones and, in
+    the symmetric modes, their swaps ``(q, d) -> (d, q)``), the bilinear-unit or
+    canonical real representative (``q . q = d . d = 1``; real ones unit with
+    the first non-negligible component positive, IJCV §9.1), its realness and
+    R, b, E; numpy then decides positivity (IJCV (2)-(5), both baseline
+    signs) and the twisted-pair partners, on whole arrays.
     """
-    status = out["status"]
+    status, cond, resid = out["status"], out["condition"], out["residual"]
+    if symmetric:
+        status, cond, resid = (np.concatenate([v, v], axis=1) for v in (status, cond, resid))
     N, P = status.shape
     singular = status == _SING
     finite = (status == _SUCC) | singular
-    cond = out["condition"]
-    Y = out["x"].reshape(N, P, 2, 4)                  # unit norm per group (the tracker's output)
-    s2 = np.einsum("npgi,npgi->npg", Y, Y)            # q.q, d.d
-    iso = np.abs(s2) < 1e-8
-    Yn = Y / np.sqrt(np.where(iso, 1.0, s2))[..., None]
-    i2 = np.einsum("npgi,npgi->npg", Yn.imag, Yn.imag)
-    imag = np.sqrt((i2 * np.abs(s2)).max(axis=-1))   # |Im| / |.| of the bilinear-unit groups
-    is_real = finite & (imag < real_tol * np.maximum(1.0, cond * 1e-8)) & (~singular | (imag < real_tol))
-    # real representatives: unit, q with its first non-negligible component positive (IJCV §9.1)
-    Yr = Yn.real
-    Yr = Yr / np.sqrt(np.einsum("npgi,npgi->npg", Yr, Yr))[..., None]
-    qr = Yr[:, :, 0]
-    first = np.argmax(np.abs(qr) > 1e-12, axis=-1)
-    Yr = Yr * np.sign(qr[_rows(N, P) + (first,)])[..., None, None]
-    re = is_real[..., None, None]
-    Z = np.where(re, Yr + 0j, Yn)                    # q . q = d . d = 1 (bilinear) for all
-    q, d = Z[:, :, 0], Z[:, :, 1]
-    C, D = _quadratic_forms()
-    Rm = ((q[..., :, None] * q[..., None, :]).reshape(N, P, 16) @ C).reshape(N, P, 3, 3)   # R(q), q.q = 1
-    bv = (d[..., :, None] * q[..., None, :]).reshape(N, P, 16) @ D                          # b = d q*
+    # a solution is real when its bilinear-unit groups have a negligible imaginary part (a real
+    # direction times any complex factor becomes real, up to sign, under this scaling)
+    tol = np.where(finite, np.where(singular, real_tol, real_tol * np.maximum(1.0, cond * 1e-8)), -1.0)
+    Z, _, is_real, obs = endpoint_report(out["x"], _GROUP_OF, tol, _observables(),
+                                         image=_SWAP if symmetric else None)
+    q, d = Z[:, :, :4], Z[:, :, 4:]
+    Rm, bv, E = obs[..., :9].reshape(N, P, 3, 3), obs[..., 9:12], obs[..., 12:21]
     # positivity: the signs of the distances alpha, beta of IJCV (2)-(5) (c = l' x r):
     # [b r c] = (b.l') |r|^2 - (b.r)(r.l') and [b l' c] = (b.l')(r.l') - (b.r) |l'|^2
     # for the unit rays l' = R l and r; they are odd in b, so the better baseline sign is
-    # the one with more positive distances (|b| = 1 for real solutions: q, d unit, d.q = 0)
-    # (computed for every path; only the real ones' counts are used)
+    # the one with more positive distances (computed for every path; only real ones count)
     breal = bv.real[..., None, :]
     Lt, Rt = np.swapaxes(L, 1, 2)[:, None], np.swapaxes(Rr, 1, 2)[:, None]     # (N, 1, 3, 5)
     lp = Rm.real @ Lt                                                # columns R l_a
@@ -885,14 +904,16 @@ def _classify(out, L, Rr, Mn, mode, seed, certify, digits, real_tol, p):
     rl = (lp * Rt).sum(axis=-2)                                      # r . l'
     ab = np.concatenate([bl - br * rl, bl * rl - br], axis=-1)      # alpha, beta (up to |c|^2 > 0)
     n_plus, n_minus = (ab > 0).sum(-1), (ab < 0).sum(-1)
-    sgn = np.where(is_real & (n_minus > n_plus), -1.0, 1.0)[..., None]
-    d, bv = d * sgn, bv * sgn
     is_pos = is_real & (np.maximum(n_plus, n_minus) == 10)
-    bn = np.where(is_real[..., None], bv.real + 0j, bv)      # b . b = (d . d)(q . q) = 1
-    E = _essential(Rm, bn, is_real)
-    resid = np.abs((q[..., :, None] * d[..., None, :]).reshape(N, P, 16)
-                   @ np.swapaxes(Mn.reshape(N, 5, 16), 1, 2)).max(axis=-1)
-    # twisted-pair partners: (q, d) -> (d, q), the same point of P^3 x P^3 as the dual (d, -q)
+    # the baseline sign with more positive distances, and E's canonical sign (the first entry
+    # of at least half the largest magnitude positive; :func:`relori.solutions.normalize_essential`)
+    flip = is_real & (n_minus > n_plus)
+    mag = np.abs(E.real)
+    k = np.argmax(mag >= 0.5 * mag.max(axis=-1, keepdims=True), axis=-1)
+    se = np.where(is_real, np.sign(E.real[_rows(N, P) + (k,)]), 1.0)
+    sd = np.where(flip, -1.0, 1.0)[..., None]
+    d, bv = d * sd, bv * sd
+    E = (E * se[..., None]).reshape(N, P, 3, 3)
     if mode == "linear_product":
         X = out["x"]
         Dm = projective_distance(X[:, :, None, :], _swap(X)[:, None, :, :], _GROUPS)   # (N, P, P)
@@ -908,6 +929,7 @@ def _classify(out, L, Rr, Mn, mode, seed, certify, digits, real_tol, p):
     all_finite = finite.all(axis=1)
     jd, jr, fp = out["jumps_detected"] * factor, out["jumps_repaired"] * factor, out["first_pass_distinct"] * factor
     work = out["work"]
+    Xfull = None
     results = []
     for i in range(N):
         if all_finite[i]:
@@ -919,34 +941,21 @@ def _classify(out, L, Rr, Mn, mode, seed, certify, digits, real_tol, p):
             pf = partner[i][sel]
             dual = np.where((pf >= 0) & finite[i][np.maximum(pf, 0)], idx[np.maximum(pf, 0)], -1)
         res = FivePointResult(
-            q=q[i][sel], d=d[i][sel], R=Rm[i][sel], b=bn[i][sel], E=E[i][sel], is_real=is_real[i][sel],
+            q=q[i][sel], d=d[i][sel], R=Rm[i][sel], b=bv[i][sel], E=E[i][sel], is_real=is_real[i][sel],
             is_positive=is_pos[i][sel], is_singular=singular[i][sel], dual_index=dual,
             residual=resid[i][sel], condition=cond[i][sel], path_status=[_NAMES[v] for v in status[i].tolist()],
             n_paths=P, n_at_infinity=int(n_inf[i]), n_failed=int(n_failed[i]),
             jumps_detected=int(jd[i]), jumps_repaired=int(jr[i]), mode=mode, seed=seed,
             first_pass_distinct=int(fp[i]), n_steps=int(work[i]))
-        if certify:
-            _certify(res, out["x"][i][sel], p[i])
-        if digits is not None:
-            _polish(res, out["x"][i][sel], p[i], digits)
+        if certify or digits is not None:
+            if Xfull is None:
+                Xfull = np.concatenate([out["x"], _swap(out["x"])], axis=1) if symmetric else out["x"]
+            if certify:
+                _certify(res, Xfull[i][sel], p[i])
+            if digits is not None:
+                _polish(res, Xfull[i][sel], p[i], digits)
         results.append(res)
     return results
-
-
-def _essential(R, b, is_real):
-    """``E = [t]_x R / sqrt(2)``, ``t = -b``, for ``q . q = d . d = 1``.
-
-    Then ``R R^T = I`` and ``b . b = 1`` (bilinear), so ``E : E = 2 t . t / 2 = 1``:
-    unit Frobenius norm for real solutions, ``E : E = 1`` for complex ones.  Real ones
-    get the canonical sign of :func:`relori.solutions.normalize_essential` (the first
-    entry of at least half the largest magnitude is positive).
-    """
-    N, P = is_real.shape
-    E = ((b @ _SKEW).reshape(R.shape) @ R).reshape(N, P, 9) * np.sqrt(0.5)   # [-b]_x = eps_ijk b_k
-    mag = np.abs(E.real)
-    k = np.argmax(mag >= 0.5 * mag.max(axis=-1, keepdims=True), axis=-1)
-    s = np.where(is_real, np.sign(E.real[_rows(N, P) + (k,)]), 1.0)
-    return np.where(is_real[..., None], E.real * s[..., None] + 0j, E).reshape(R.shape)
 
 
 @lru_cache(maxsize=64)

@@ -6,6 +6,7 @@
 #include <nanobind/stl/string.h>
 
 #include <atomic>
+#include <cmath>
 #include <complex>
 #include <cstdint>
 #include <cstring>
@@ -30,6 +31,8 @@ template <class T>
 using In = nb::ndarray<const T, nb::c_contig, nb::device::cpu>;
 template <class T>
 using Out = nb::ndarray<nb::numpy, T>;
+template <class T>
+using Buf = nb::ndarray<T, nb::c_contig, nb::device::cpu>;
 
 static_assert(sizeof(cx) == sizeof(cplx), "cx must have the layout of std::complex<double>");
 
@@ -76,16 +79,39 @@ void check_points(const In<cplx>& x, const hc::Program& P, const char* name) {
             std::string(name) + " must have shape (N, P, n) with n = " + std::to_string(P.n));
 }
 
-hc::Program make_program(In<int64_t> exps, In<int64_t> eq, int m, In<int64_t> group_of) {
+hc::Program make_program(In<int64_t> exps, In<int64_t> eq, int m, nb::object group_of) {
     require(exps.ndim() == 2, "exponents must be a 2-d array (terms, n)");
     require(eq.ndim() == 1 && eq.shape(0) == exps.shape(0), "term_equation must have one entry per term");
-    require(group_of.ndim() == 1 && group_of.shape(0) == exps.shape(1), "group_of must have one entry per variable");
+    In<int64_t> g;
+    if (!group_of.is_none()) {
+        g = nb::cast<In<int64_t>>(group_of);
+        require(g.ndim() == 1 && g.shape(0) == exps.shape(1), "group_of must have one entry per variable");
+    }
     try {
         return hc::Program::build(exps.data(), static_cast<int>(exps.shape(0)), static_cast<int>(exps.shape(1)),
-                                  eq.data(), m, group_of.data());
+                                  eq.data(), m, group_of.is_none() ? nullptr : g.data());
     } catch (const std::invalid_argument& e) {
         throw nb::value_error(e.what());
     }
+}
+
+// Values of the m polynomials of P at points x (N, P, n) with coefficients (N or 1, n_terms).
+void evaluate_values(const hc::Program& P, In<cplx> c, In<cplx> x, Buf<cplx> out) {
+    check_points(x, P, "x");
+    const size_t N = x.shape(0), Pn = x.shape(1), n = P.n, m = P.m;
+    Coefs C = coefs(c, N, P, "coefficients");
+    require(out.ndim() == 3 && out.shape(0) == N && out.shape(1) == Pn && out.shape(2) == m,
+            "out must have shape (N, P, m)");
+    nb::gil_scoped_release release;
+    std::vector<cx> mv(P.n_basis);
+    const cx* X = cptr(x);
+    cx* O = reinterpret_cast<cx*>(out.data());
+    for (size_t i = 0; i < N; ++i)
+        for (size_t p = 0; p < Pn; ++p) {
+            const size_t k = i * Pn + p;
+            hc::monomials(P, X + k * n, mv.data());
+            hc::eval_rows(P, C.row(i), mv.data(), O + k * m);
+        }
 }
 
 #ifndef HC_MODULE
@@ -124,8 +150,6 @@ void run_parallel(const hc::Program& P, const hc::Settings& s, std::vector<hc::J
     });
 }
 
-template <class T>
-using Buf = nb::ndarray<T, nb::c_contig, nb::device::cpu>;
 
 // Per-path integer outputs (code, segment, accepted, rejected) and real outputs
 // (tau, step, Re t, Im t, residual, condition, newton_step), packed so that the
@@ -306,6 +330,91 @@ void coincidences(const hc::Program& P, In<cplx> x, In<uint8_t> mask, In<double>
         }
 }
 
+// Endpoint report.  For every point of x (N, P, n), and, when `image` (n,) is not empty,
+// also for its image x[image] (appended as P more points): each variable group (group_of)
+// is scaled so that v . v = 1 (bilinear; by the Hermitian norm where v . v ~ 0), the
+// realness is the largest |Im v| / |v| over the groups, and a point whose realness is below
+// its tolerance (tol (N, P'); negative: never) is replaced by its real part, each group of
+// unit norm with its first coordinate above 1e-12 in magnitude positive.  The polynomial map
+// `observables` (an evaluation program, coefficients (N or 1, T)) is evaluated at the point
+// so chosen.  Outputs: z (N, P', n), realness (N, P'), is_real (N, P'), values (N, P', m).
+void report(In<cplx> x, In<int64_t> image, In<int64_t> group_of, In<double> tol, const hc::Program& obs,
+            In<cplx> obs_c, Buf<cplx> z, Buf<double> realness, Buf<uint8_t> is_real, Buf<cplx> values) {
+    require(x.ndim() == 3, "x must have shape (N, P, n)");
+    const size_t N = x.shape(0), P = x.shape(1), n = x.shape(2);
+    const bool images = image.size() > 0;
+    const size_t P2 = images ? 2 * P : P, m = obs.m;
+    require(!images || (image.ndim() == 1 && image.shape(0) == n), "image must be empty or have shape (n,)");
+    require(group_of.ndim() == 1 && group_of.shape(0) == n, "group_of must have shape (n,)");
+    require(obs.n == static_cast<int>(n), "observables: the map must have n variables");
+    require(tol.ndim() == 2 && tol.shape(0) == N && tol.shape(1) == P2, "tol must have shape (N, P')");
+    require(z.ndim() == 3 && z.shape(0) == N && z.shape(1) == P2 && z.shape(2) == n, "z must have shape (N, P', n)");
+    require(realness.ndim() == 2 && realness.shape(0) == N && realness.shape(1) == P2, "realness: shape (N, P')");
+    require(is_real.ndim() == 2 && is_real.shape(0) == N && is_real.shape(1) == P2, "is_real: shape (N, P')");
+    require(values.ndim() == 3 && values.shape(0) == N && values.shape(1) == P2 && values.shape(2) == m,
+            "values must have shape (N, P', m)");
+    Coefs C = coefs(obs_c, N, obs, "observable coefficients");
+    const int64_t* img = image.data();
+    const int64_t* gof = group_of.data();
+    int G = 0;
+    for (size_t j = 0; j < n; ++j) G = std::max<int>(G, static_cast<int>(gof[j]) + 1);
+    nb::gil_scoped_release release;
+    std::vector<cx> v(n), mv(obs.n_basis), s2(G), scale(G);
+    std::vector<double> h2(G), r2(G), i2(G);
+    for (size_t i = 0; i < N; ++i)
+        for (size_t p = 0; p < P2; ++p) {
+            const cx* src = cptr(x) + (i * P + (p % P)) * n;
+            for (size_t j = 0; j < n; ++j) v[j] = (images && p >= P) ? src[img[j]] : src[j];
+            std::fill(s2.begin(), s2.end(), cx());
+            std::fill(h2.begin(), h2.end(), 0.0);
+            for (size_t j = 0; j < n; ++j) {
+                s2[gof[j]] += v[j] * v[j];
+                h2[gof[j]] += hc::norm2(v[j]);
+            }
+            for (int g = 0; g < G; ++g) {
+                if (hc::abs(s2[g]) < 1e-8 * h2[g] || !(h2[g] > 0.0)) {
+                    scale[g] = cx(h2[g] > 0.0 ? 1.0 / std::sqrt(h2[g]) : 1.0);
+                } else {   // 1 / sqrt(s2), principal branch
+                    const double r = hc::abs(s2[g]), phi = std::atan2(s2[g].im, s2[g].re) / 2.0;
+                    const double k = 1.0 / std::sqrt(r);
+                    scale[g] = cx(k * std::cos(phi), -k * std::sin(phi));
+                }
+            }
+            double worst = 0.0;
+            std::fill(r2.begin(), r2.end(), 0.0);
+            std::fill(i2.begin(), i2.end(), 0.0);
+            for (size_t j = 0; j < n; ++j) {
+                v[j] = v[j] * scale[gof[j]];
+                r2[gof[j]] += v[j].re * v[j].re;
+                i2[gof[j]] += v[j].im * v[j].im;
+            }
+            for (int g = 0; g < G; ++g) {
+                const double t = std::sqrt(i2[g] / (r2[g] + i2[g]));
+                if (!(t <= worst)) worst = t;
+            }
+            const size_t k = i * P2 + p;
+            realness.data()[k] = worst;
+            const bool real = worst < tol.data()[k];
+            is_real.data()[k] = real;
+            if (real)
+                for (int g = 0; g < G; ++g) {
+                    const double s = 1.0 / std::sqrt(r2[g]);
+                    double sign = 0.0;
+                    for (size_t j = 0; j < n && sign == 0.0; ++j)
+                        if (gof[j] == g && std::fabs(v[j].re * s) > 1e-12) sign = v[j].re > 0 ? 1.0 : -1.0;
+                    if (sign == 0.0) sign = 1.0;
+                    for (size_t j = 0; j < n; ++j)
+                        if (gof[j] == g) v[j] = cx(sign * s * v[j].re, 0.0);
+                }
+            cx* zk = reinterpret_cast<cx*>(z.data()) + k * n;
+            for (size_t j = 0; j < n; ++j) zk[j] = v[j];
+            if (m) {
+                hc::monomials(obs, v.data(), mv.data());
+                hc::eval_rows(obs, C.row(i), mv.data(), reinterpret_cast<cx*>(values.data()) + k * m);
+            }
+        }
+}
+
 // Orthonormal bases of the spans of V (N, k, m), rotated onto B0 (m, k); out (N, m, k),
 // ok (N,) whether the vectors were independent and the rotation converged.
 void aligned_basis(In<cplx> V, In<cplx> B0, Buf<cplx> out, Buf<uint8_t> ok) {
@@ -340,7 +449,7 @@ NB_MODULE(HC_MODULE, m) {
     nb::set_leak_warnings(false);
 
     nb::class_<hc::Program>(m, "Program")
-        .def(nb::new_(&make_program), "exponents"_a, "term_equation"_a, "m"_a, "group_of"_a)
+        .def(nb::new_(&make_program), "exponents"_a, "term_equation"_a, "m"_a, "group_of"_a.none())
         .def_ro("n", &hc::Program::n)
         .def_ro("m", &hc::Program::m)
         .def_ro("n_groups", &hc::Program::n_groups)
@@ -371,7 +480,10 @@ NB_MODULE(HC_MODULE, m) {
           "refine_iterations"_a, "quality"_a.none(), "x_waypoints"_a, "ints"_a, "floats"_a, "threads"_a);
     m.def("refine", &refine, "program"_a, "c"_a, "x"_a, "mask"_a, "iterations"_a, "quality"_a.none(), "tol"_a,
           "floats"_a, "threads"_a);
+    m.def("evaluate_values", &evaluate_values, "program"_a, "coefficients"_a, "x"_a, "out"_a);
     m.def("evaluate", &evaluate, "program"_a, "a"_a, "delta"_a, "x"_a, "t"_a, "patches"_a);
+    m.def("report", &report, "x"_a, "image"_a, "group_of"_a, "tol"_a, "observables"_a, "coefficients"_a, "z"_a,
+          "realness"_a, "is_real"_a, "values"_a);
     m.def("aligned_basis", &aligned_basis, "vectors"_a, "reference"_a, "out"_a, "ok"_a);
     m.def("coincidences", &coincidences, "program"_a, "points"_a, "mask"_a, "tol"_a, "labels"_a, "nearest"_a);
     m.attr("TRACKING") = static_cast<int>(hc::TRACKING);

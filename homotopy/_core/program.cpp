@@ -9,27 +9,31 @@ namespace hc {
 
 Program Program::build(const int64_t* exps, int n_terms, int n, const int64_t* eq, int m,
                        const int64_t* group_of) {
-    if (n <= 0 || m < 0 || m > n) throw std::invalid_argument("program: need 0 <= m <= n and n > 0");
+    if (n <= 0 || m < 0) throw std::invalid_argument("program: need m >= 0 and n > 0");
+    if (group_of && m > n) throw std::invalid_argument("program: need m <= n (one patch row per group)");
     Program P;
     P.n = n;
     P.m = m;
-    P.n_groups = n - m;
+    P.n_groups = group_of ? n - m : 0;      // no groups: a program for evaluation only
     P.n_terms = n_terms;
 
     // groups
-    P.group_of.assign(group_of, group_of + n);
-    for (int j = 0; j < n; ++j)
+    if (group_of)
+        P.group_of.assign(group_of, group_of + n);
+    else
+        P.group_of.assign(n, 0);
+    for (int j = 0; group_of && j < n; ++j)
         if (P.group_of[j] < 0 || P.group_of[j] >= P.n_groups)
             throw std::invalid_argument("program: every variable needs a group in [0, n - m)");
     P.group_ptr.assign(P.n_groups + 1, 0);
-    for (int j = 0; j < n; ++j) ++P.group_ptr[P.group_of[j] + 1];
+    for (int j = 0; group_of && j < n; ++j) ++P.group_ptr[P.group_of[j] + 1];
     for (int g = 0; g < P.n_groups; ++g) {
         if (P.group_ptr[g + 1] == 0) throw std::invalid_argument("program: empty variable group");
         P.group_ptr[g + 1] += P.group_ptr[g];
     }
-    P.group_idx.resize(n);
+    P.group_idx.resize(group_of ? n : 0);
     std::vector<int> fill(P.group_ptr.begin(), P.group_ptr.end() - 1);
-    for (int j = 0; j < n; ++j) P.group_idx[fill[P.group_of[j]]++] = j;
+    for (int j = 0; group_of && j < n; ++j) P.group_idx[fill[P.group_of[j]]++] = j;
 
     // monomial basis: term monomials and their partial derivatives, closed under parents
     using Key = std::vector<int>;

@@ -38,7 +38,8 @@ struct Program {
     std::vector<int> jac_term, jac_mono;
     std::vector<double> jac_factor;
 
-    // exps: (n_terms, n) row-major; eq: (n_terms,), non-decreasing; group_of: (n,)
+    // exps: (n_terms, n) row-major; eq: (n_terms,), non-decreasing; group_of: (n,), or null
+    // for a program that is only evaluated (any number m of equations, no patch rows).
     // Throws std::invalid_argument on inconsistent input.
     static Program build(const int64_t* exps, int n_terms, int n, const int64_t* eq, int m,
                          const int64_t* group_of);
