@@ -139,8 +139,9 @@ def _nonsingular(res, cond, step, opts):
             & (step <= np.maximum(1e-11, 64 * _EPS * cond)))
 
 
-def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None):
-    """Track, end and classify; returns a dict of (N, P) arrays."""
+def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None, image=None):
+    """Track, end and classify; returns a dict of (N, P) arrays (and ``clean``: every instance
+    ended at distinct non-singular roots, images under ``image`` included)."""
     N, P, n = X0.shape
     te = endgame.start_radius
     th = opts.threads
@@ -150,19 +151,20 @@ def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None):
     checkpoint = infinity is not None
     st = track_waypoints(h, X0, [1.0, te, 0.0] if checkpoint else [1.0, 0.0], tracker, active=active,
                          refine_iterations=opts.refine_iterations, quality=quality,
-                         keep_waypoints=checkpoint, threads=th)
+                         keep_waypoints=checkpoint, threads=th,
+                         verdict=(opts.residual_tol, opts.singular_condition, opts.duplicate_tol),
+                         image=image)
+    x, res, cond, good = st.x, st.residual, st.condition, st.good      # good: see _nonsingular
+    steps = (st.accepted + st.rejected).astype(np.int64)
+    if good.all():      # every path ended at a non-singular root: nothing more to decide
+        return dict(x=x, status=np.full((N, P), _SUCCESS, dtype=np.int64), residual=res, condition=cond,
+                    winding=np.ones((N, P), dtype=np.int64), accepted=st.accepted.astype(np.int64),
+                    rejected=st.rejected.astype(np.int64), steps=steps, clean=st.clean)
     reached = st.code == TrackCode.REACHED
     if checkpoint:
         reached1 = active & (reached | (st.segment >= 1))    # made it to t_e
     else:
         reached1 = active & (reached | (np.abs(st.t) <= te))
-    x, res, cond = st.x, st.residual, st.condition
-    good = reached & _nonsingular(res, cond, st.newton_step, opts)
-    steps = (st.accepted + st.rejected).astype(np.int64)
-    if good.all():      # every path ended at a non-singular root: nothing more to decide
-        return dict(x=x, status=np.full((N, P), _SUCCESS, dtype=np.int64), residual=res, condition=cond,
-                    winding=np.ones((N, P), dtype=np.int64), accepted=st.accepted.astype(np.int64),
-                    rejected=st.rejected.astype(np.int64), steps=steps)
     if checkpoint:
         x_te = st.x_waypoints[:, :, 1]
     else:
@@ -220,7 +222,8 @@ def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None):
             x = np.where(diverging[..., None], st.x, x)
         status[inf] = _AT_INFINITY
     return dict(x=x, status=status, residual=res, condition=cond, winding=winding,
-                accepted=st.accepted.astype(np.int64), rejected=st.rejected.astype(np.int64), steps=steps)
+                accepted=st.accepted.astype(np.int64), rejected=st.rejected.astype(np.int64), steps=steps,
+                clean=np.zeros(N, dtype=bool))
 
 
 def _endgame_where_needed(h, x_te, eg, endgame, tracker, threads):
@@ -306,11 +309,13 @@ def solve_homotopy(h: StraightLineHomotopy, X0, *, options: SolverOptions = Solv
     infinity : callable, optional
         ``infinity(x) -> (N, P)`` measure; endpoints below
         ``options.at_infinity_tol`` are at infinity.
-    symmetry : callable, optional
-        ``symmetry(x) -> x'`` (arrays (N, P, n)), an involution that commutes
-        with the homotopy, when only one path of each symmetric pair is
-        tracked: the images of the endpoints are the other paths' endpoints
-        and take part in the jump test.
+    symmetry : array_like of int (n,) or callable, optional
+        An involution that commutes with the homotopy, when only one path of
+        each symmetric pair is tracked: a coordinate permutation (the image
+        of ``x`` is ``x[..., symmetry]``; checked in the compiled core) or a
+        callable ``symmetry(x) -> x'`` on arrays (N, P, n).  The images of the
+        endpoints are the other paths' endpoints and take part in the jump
+        test.
     quality : ndarray (N or 1, T), optional
         Coefficients (in the homotopy's term order) of the equations on which
         residuals and condition numbers are reported and judged, when they
@@ -337,12 +342,24 @@ def solve_homotopy(h: StraightLineHomotopy, X0, *, options: SolverOptions = Solv
     active = np.ones((N, P), dtype=bool)
     Q = None if quality is None else np.atleast_2d(np.asarray(quality, dtype=np.complex128))
     pick = (lambda inst: Q if Q is None or len(Q) == 1 else Q[inst])
-    out = _pipeline(h, X0, active, options.tracker, options.endgame, options, infinity, Q)
+    image = None
+    if symmetry is not None and not callable(symmetry):
+        image = np.asarray(symmetry, dtype=np.int64)
+        symmetry = (lambda X, perm=image: X[..., perm])
+    out = _pipeline(h, X0, active, options.tracker, options.endgame, options, infinity, Q, image)
     out["retracked"] = np.zeros((N, P), dtype=bool)
     out["start"] = X0
     work = out.pop("steps").sum(axis=1)
     out["work"] = work
     gamma = h.gamma.copy()
+    clean = out.pop("clean")
+    # the compiled verdict covers the endpoints and the images of a permutation symmetry; an
+    # instance it calls clean needs no repair (a callable symmetry is checked below in Python)
+    if clean.all() and (symmetry is None or image is not None):
+        zero = np.zeros(N, dtype=np.int64)
+        out.update(jumps_detected=zero, jumps_repaired=zero, gamma=gamma,
+                   first_pass_distinct=np.full(N, P, dtype=np.int64))
+        return out
     all_success = not (out["status"] != _SUCCESS).any()
     if not all_success:
         _absorb_into_singular(out, groups, options.duplicate_tol)
@@ -360,6 +377,7 @@ def solve_homotopy(h: StraightLineHomotopy, X0, *, options: SolverOptions = Solv
         sub = _pipeline(h.select(inst), X0[inst], redo[inst], options.retrack, options.endgame,
                         options, infinity, pick(inst))
         work[inst] += sub.pop("steps").sum(axis=1)
+        sub.pop("clean")
         _merge(out, sub, redo[inst], inst)
         out["retracked"][inst] |= redo[inst]
         _absorb_into_singular(out, groups, options.duplicate_tol)
@@ -375,6 +393,7 @@ def solve_homotopy(h: StraightLineHomotopy, X0, *, options: SolverOptions = Solv
         allp = np.ones((len(inst), P), dtype=bool)
         sub = _pipeline(hs, X0[inst], allp, options.retrack, options.endgame, options, infinity, pick(inst))
         work[inst] += sub.pop("steps").sum(axis=1)
+        sub.pop("clean")
         _absorb_into_singular(sub, groups, options.duplicate_tol)
         _, nj2 = _jumps(sub, groups, options, symmetry)
         score_old = nj[inst] + _unfinished(out["status"][inst]).sum(axis=1)

@@ -229,6 +229,8 @@ class TrackState:
         ``|H_k|`` at the unit-norm representative, the Frobenius condition
         number of the Jacobian, the size of the last Newton correction; inf
         for the other paths.
+    good : ndarray of bool (N, P) or None;  clean : ndarray of bool (N,) or None
+        The verdict, when asked for (see :func:`track_waypoints`).
     """
 
     x: np.ndarray
@@ -243,6 +245,8 @@ class TrackState:
     residual: np.ndarray = None
     condition: np.ndarray = None
     newton_step: np.ndarray = None
+    good: np.ndarray = None
+    clean: np.ndarray = None
 
 
 def default_threads() -> int:
@@ -315,7 +319,7 @@ def _points(x0, n, name="x0"):
 
 def track_waypoints(homotopy, x0, waypoints, options: TrackerOptions = DEFAULT, *, active=None,
                     refine_iterations: int = None, quality=None, keep_waypoints: bool = False,
-                    threads=None) -> TrackState:
+                    verdict=None, image=None, threads=None) -> TrackState:
     """Track paths along the straight segments between waypoints of ``t``.
 
     Parameters
@@ -340,6 +344,17 @@ def track_waypoints(homotopy, x0, waypoints, options: TrackerOptions = DEFAULT, 
         (the same roots written in other equations, e.g. the user's own).
     keep_waypoints : bool
         Return the point at every waypoint.
+    verdict : (residual_tol, singular_condition, duplicate_tol), optional
+        Also judge the ends (needs ``refine_iterations``): a path is *good*
+        when it reached a refined non-singular root (residual and condition
+        within the thresholds, last Newton step within ``max(1e-11, 64 eps
+        cond)``), an instance *clean* when every path is good and no two
+        endpoints coincide, images included (projective distance below the
+        larger of ``max(duplicate_tol, 64 eps cond)``).
+    image : array_like of int (n,), optional
+        With ``verdict``: a coordinate permutation (a symmetry of the
+        homotopy); the images ``x[image]`` of the endpoints take part in the
+        coincidence test.
     threads : int, optional
         Worker threads (default: every core of this process).
 
@@ -366,15 +381,28 @@ def track_waypoints(homotopy, x0, waypoints, options: TrackerOptions = DEFAULT, 
     ints = np.zeros((N, P, 4), dtype=np.int32)
     floats = np.zeros((N, P, 7))
     floats[..., 4:] = np.inf
+    if verdict is not None:
+        v = np.asarray(verdict, dtype=np.float64)
+        good, clean = np.zeros((N, P), dtype=np.uint8), np.zeros(N, dtype=np.uint8)
+        img = _NO_IMAGE if image is None else np.ascontiguousarray(image, dtype=np.int64)
+    else:
+        v, good, clean, img = _NO_VERDICT, _NO_FLAGS, _NO_FLAGS, _NO_IMAGE
     _core_ext.track(h.program, h.a, h.delta, x, w, _mask(active, (N, P)), options._settings(), it, q,
-                    xw, ints, floats, _threads(threads))
+                    xw, ints, floats, v, img, good, clean, _threads(threads))
     refined = refine_iterations is not None
     return TrackState(x=x, code=ints[..., 0], segment=ints[..., 1], tau=floats[..., 0],
                       t=floats[..., 2] + 1j * floats[..., 3], accepted=ints[..., 2], rejected=ints[..., 3],
                       step=floats[..., 1], x_waypoints=xw if keep_waypoints else None,
                       residual=floats[..., 4] if refined else None,
                       condition=floats[..., 5] if refined else None,
-                      newton_step=floats[..., 6] if refined else None)
+                      newton_step=floats[..., 6] if refined else None,
+                      good=good.view(bool) if verdict is not None else None,
+                      clean=clean.view(bool) if verdict is not None else None)
+
+
+_NO_VERDICT = np.empty(0)
+_NO_FLAGS = np.empty(0, dtype=np.uint8)
+_NO_IMAGE = np.empty(0, dtype=np.int64)
 
 
 def track(homotopy, x0, t0, t1, options: TrackerOptions = DEFAULT, *, active=None,

@@ -721,7 +721,7 @@ def solve_five_point_batch(left, right=None, *, seed=None, mode: str = "paramete
         su = _setup(mode, p[a:a + chunk_size], rng)
         t_setup += time.perf_counter() - ts
         outs.append(solve_homotopy(su.homotopy, su.roots[None], options=options, rng=rng,
-                                   symmetry=_swap if su.symmetric else None, quality=su.quality))
+                                   symmetry=_SWAP if su.symmetric else None, quality=su.quality))
     out = outs[0] if len(outs) == 1 else {k: np.concatenate([o[k] for o in outs]) for k in outs[0]}
     t2 = time.perf_counter()
     seed_rec = seed if not isinstance(seed, np.random.Generator) else None

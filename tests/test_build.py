@@ -51,9 +51,11 @@ def test_every_build_of_the_core_gives_the_same_bits():
         x = np.ascontiguousarray(np.broadcast_to(su.roots[None], (len(rays), 10, 8)), dtype=complex)
         ints = np.zeros((len(rays), 10, 4), dtype=np.int32)
         floats = np.zeros((len(rays), 10, 7))
+        good, clean = np.zeros((len(rays), 10), dtype=np.uint8), np.zeros(len(rays), dtype=np.uint8)
         core.track(prog, h.a, h.delta, x, np.array([1.0, 0.1, 0.0], dtype=complex),
                    np.ones((len(rays), 10), dtype=np.uint8), tracker.DEFAULT._settings_for(core), 6,
-                   np.ascontiguousarray(su.quality, dtype=complex), np.empty(0, dtype=complex), ints, floats, 2)
-        out.append((x, ints, floats))
+                   np.ascontiguousarray(su.quality, dtype=complex), np.empty(0, dtype=complex), ints, floats,
+                   np.array([1e-9, 1e8, 1e-8]), np.array([4, 5, 6, 7, 0, 1, 2, 3]), good, clean, 2)
+        out.append((x, ints, floats, good, clean))
     for a, b in zip(*out):
         assert np.array_equal(a, b)

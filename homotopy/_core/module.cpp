@@ -10,6 +10,7 @@
 #include <complex>
 #include <cstdint>
 #include <cstring>
+#include <limits>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -159,9 +160,46 @@ enum { F_TAU, F_STEP, F_T_RE, F_T_IM, F_RESIDUAL, F_CONDITION, F_NEWTON, N_FLOAT
 
 // Path tracking over instances x paths, with optional refinement and quality at the end.
 // x holds the start points and receives the end points; outputs are written in place.
+// The verdict on finished instances: a path is good when it reached the end at a refined
+// non-singular root (residual <= verdict[0], condition <= verdict[1], last Newton step within
+// max(1e-11, 64 eps cond)); an instance is clean when every path is good and no two endpoints,
+// nor an endpoint and an image x[image] of one, coincide (distance below the larger of their
+// max(verdict[2], 64 eps cond)).
+void verdicts(const hc::Program& P, const cx* X, size_t N, size_t Pn, const int32_t* I, const double* F,
+              const uint8_t* active, const double* v, const int64_t* image, uint8_t* good, uint8_t* clean) {
+    const double eps = std::numeric_limits<double>::epsilon();
+    const size_t n = P.n, P2 = image ? 2 * Pn : Pn;
+    std::vector<cx> pts(P2 * n);
+    std::vector<double> tol(P2);
+    for (size_t i = 0; i < N; ++i) {
+        bool ok = true;
+        for (size_t p = 0; p < Pn; ++p) {
+            const size_t k = i * Pn + p;
+            const double res = F[k * N_FLOATS + F_RESIDUAL], cond = F[k * N_FLOATS + F_CONDITION];
+            const double step = F[k * N_FLOATS + F_NEWTON];
+            const bool g = active[k] && I[k * N_INTS + I_CODE] == hc::REACHED && res <= v[0] && cond <= v[1] &&
+                           step <= std::max(1e-11, 64 * eps * cond);
+            good[k] = g;
+            ok = ok && g;
+            tol[p] = std::max(v[2], std::min(64 * eps * cond, 1.0));
+            for (size_t j = 0; j < n; ++j) pts[p * n + j] = X[k * n + j];
+            if (image) {
+                tol[Pn + p] = tol[p];
+                for (size_t j = 0; j < n; ++j) pts[(Pn + p) * n + j] = X[k * n + image[j]];
+            }
+        }
+        for (size_t p = 0; ok && p < P2; ++p)
+            for (size_t q = 0; ok && q < p; ++q)
+                if (hc::projective_distance(P, pts.data() + q * n, pts.data() + p * n) < std::max(tol[p], tol[q]))
+                    ok = false;
+        clean[i] = ok;
+    }
+}
+
 void track(const hc::Program& P, In<cplx> a, In<cplx> delta, Buf<cplx> x, In<cplx> waypoints,
            In<uint8_t> active, const hc::Settings& s, int refine_iterations, nb::object quality,
-           Buf<cplx> x_waypoints, Buf<int32_t> ints, Buf<double> floats, int threads) {
+           Buf<cplx> x_waypoints, Buf<int32_t> ints, Buf<double> floats, In<double> verdict,
+           In<int64_t> image, Buf<uint8_t> good, Buf<uint8_t> clean, int threads) {
     require(x.ndim() == 3 && x.shape(2) == static_cast<size_t>(P.n),
             "x must have shape (N, P, n) with n = " + std::to_string(P.n));
     const size_t N = x.shape(0), Pn = x.shape(1), n = P.n;
@@ -222,6 +260,15 @@ void track(const hc::Program& P, In<cplx> a, In<cplx> delta, Buf<cplx> x, In<cpl
         fk[F_STEP] = st.step;
         fk[F_T_RE] = st.t.re;
         fk[F_T_IM] = st.t.im;
+    }
+    if (verdict.size() > 0) {
+        require(verdict.ndim() == 1 && verdict.shape(0) == 3, "verdict must hold 3 thresholds");
+        require(refine_iterations >= 0, "verdict: needs the refinement and quality at the end");
+        require(image.size() == 0 || (image.ndim() == 1 && image.shape(0) == n), "image must have shape (n,)");
+        require(good.size() == N * Pn && clean.size() == N, "good (N, P) and clean (N,) outputs needed");
+        nb::gil_scoped_release release;
+        verdicts(P, X, N, Pn, ints.data(), F, active.data(), verdict.data(),
+                 image.size() ? image.data() : nullptr, good.data(), clean.data());
     }
 }
 
@@ -477,7 +524,8 @@ NB_MODULE(HC_MODULE, m) {
         .def_rw("refine_tol", &hc::Settings::refine_tol);
 
     m.def("track", &track, "program"_a, "a"_a, "delta"_a, "x"_a, "waypoints"_a, "active"_a, "settings"_a,
-          "refine_iterations"_a, "quality"_a.none(), "x_waypoints"_a, "ints"_a, "floats"_a, "threads"_a);
+          "refine_iterations"_a, "quality"_a.none(), "x_waypoints"_a, "ints"_a, "floats"_a, "verdict"_a,
+          "image"_a, "good"_a, "clean"_a, "threads"_a);
     m.def("refine", &refine, "program"_a, "c"_a, "x"_a, "mask"_a, "iterations"_a, "quality"_a.none(), "tol"_a,
           "floats"_a, "threads"_a);
     m.def("evaluate_values", &evaluate_values, "program"_a, "coefficients"_a, "x"_a, "out"_a);
