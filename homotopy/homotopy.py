@@ -439,6 +439,21 @@ class StraightLineHomotopy:
         h._set(structure, a, b, gamma, patches, equation_scale)
         return h
 
+    @classmethod
+    def _parameter(cls, structure: HomotopyStructure, a, b) -> "StraightLineHomotopy":
+        """``(1 - t) F(a) + t F(b)`` without the gamma trick (b complex generic): internal, for
+        C-contiguous complex ``a`` (N, U) and ``b`` (1, U)."""
+        h = object.__new__(cls)
+        h.structure, h.program = structure, structure.program
+        h.n, h.n_equations = structure.n, structure.n_equations
+        h.a, h.b = a, b
+        h.n_instances = N = len(a)
+        h.gamma = np.ones(N, dtype=np.complex128)
+        h.delta = b - a
+        h.patches = None
+        h._equation_scale = None
+        return h
+
     def _set(self, structure, a, b, gamma, patches, equation_scale):
         self.structure = structure
         self.program = structure.program

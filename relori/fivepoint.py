@@ -390,7 +390,7 @@ def _parameter_setup(quality) -> _Setup:
     a = np.empty((N, 84), dtype=np.complex128)
     a[:, :80] = np.swapaxes(B, 1, 2).reshape(N, 80)
     a[:, 80:] = 0.5
-    h = StraightLineHomotopy.from_structure(_structure(), a, _start_coefficients(), 1.0)
+    h = StraightLineHomotopy._parameter(_structure(), a, _start_coefficients())
     return _Setup(h, X[rep], True, quality)
 
 
@@ -662,6 +662,11 @@ def _setup(mode, p, rng) -> _Setup:
     return _linear_product_setup(f.coefficients(p), rng)
 
 
+@lru_cache(maxsize=64)
+def _with_threads(options, threads):
+    return replace(options, threads=threads)
+
+
 def _check_options(mode, digits, chunk_size, threads):
     if mode not in MODES:
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
@@ -711,8 +716,8 @@ def solve_five_point_batch(left, right=None, *, seed=None, mode: str = "paramete
     rng = as_generator(seed) if mode != "parameter" or isinstance(seed, np.random.Generator) else seed
     if mode == "parameter" and chunk_size < len(L):
         rng = as_generator(seed)
-    if threads is not None:
-        options = replace(options, threads=int(threads))
+    if threads is not None and threads != options.threads:
+        options = _with_threads(options, int(threads))
     p = _parameters(L, Rr)
     outs = []
     t_setup = 0.0
