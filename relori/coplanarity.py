@@ -191,7 +191,8 @@ def rotated_left(rays, q) -> np.ndarray:
     """
     rays = _as_rays(rays)
     q = quat._as_array(q, "q", 4)
-    return quat.rotate(q[..., None, :], rays.left)
+    # l' = R(q) l with the matrix of IJCV (53): one product for all rays of each rotation
+    return rays.left @ np.swapaxes(quat.to_matrix(q), -1, -2)
 
 
 def triple_products(rays, q, b) -> np.ndarray:

@@ -482,8 +482,14 @@ class FivePointResult:
     is_real, is_positive, is_singular : ndarray of bool (k,)
     dual_index : ndarray of int (k,)
         Index of the twisted-pair partner ``(d, q)``, -1 if not found.
-    residual : ndarray (k,)   max |q^T M_i d| at the unit-scaled solution
-    condition : ndarray (k,)  Jacobian condition number at the endpoint
+    residual : ndarray (k,)
+        ``max_i |q^T M_i d| / ||M_i||_F`` (and ``|q . d| / 2``) at the refined
+        endpoint scaled to ``|q| = |d| = 1``.
+    condition : ndarray (k,)
+        Frobenius condition number ``||J||_F ||J^-1||_F`` of the Jacobian of
+        the equations ``M_i / ||M_i||_F``, ``q . d / 2`` with the orthogonal
+        patch rows, at that point (an upper bound on the 2-norm condition
+        number, at most 8 times it), whatever basis of the span was tracked.
     certified, certified_real : ndarray of bool (k,) or None
     path_status : list of str (n_paths,)
     n_paths, n_finite, n_singular, n_at_infinity, n_failed, n_real, n_positive, n_essential
