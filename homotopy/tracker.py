@@ -111,12 +111,12 @@ class TrackerOptions:
         path's basin). Default 5e-2.
     max_contraction : float
         Largest ratio ``|d2| / |d1|`` of the chord correction to the Newton
-        correction (a Newton contraction test). Default 0.1.
+        correction (a Newton contraction test). Default 0.01.
     newton_tol : float
         A chord correction below this passes the contraction test whatever
         ``|d1|`` (both are then at rounding level). Default 1e-11.
     growth : float
-        Largest factor by which a step grows. Default 3.
+        Largest factor by which a step grows. Default 2.
     shrink : float
         Largest factor applied after a rejection. Default 0.5.
     min_shrink : float
@@ -133,9 +133,9 @@ class TrackerOptions:
     max_steps: int = 2000
     target_correction: float = 3e-3
     max_correction: float = 5e-2
-    max_contraction: float = 0.1
+    max_contraction: float = 0.01
     newton_tol: float = 1e-11
-    growth: float = 3.0
+    growth: float = 2.0
     shrink: float = 0.5
     min_shrink: float = 0.3
     safety: float = 0.9
@@ -181,14 +181,19 @@ class TrackerOptions:
 _SETTINGS: dict = {}    # converted options, per (frozen, hashable) TrackerOptions
 
 
-#: Tuned defaults (see ``studies/tracker_tuning.py``).
+# The presets, chosen by the rule of ``studies/tracker_tuning.py`` (stated before the run; 60
+# settings on seven families, 13,010 reference-checked paths; studies/results/tracker_tuning.md).
+#: The least first-pass cost with at most 1% first-pass failures on every family and no root
+#: lacking after repair: no path error on the tuning instances (1 of 13,010 held out).
 DEFAULT = TrackerOptions()
-#: Small steps and a strict corrector, for re-tracking suspected jumps.
+#: Uniformly tighter than DEFAULT at least 1.5x its cost, with zero path errors: for
+#: re-tracking suspected jumps (about 3x DEFAULT's steps).
 CONSERVATIVE = TrackerOptions(initial_step=0.01, max_step=0.05, max_steps=20000,
                               target_correction=1e-5, max_correction=1e-3, max_contraction=0.01,
                               growth=1.5)
-#: Larger steps, for well-behaved families where repair is cheap.
-FAST = TrackerOptions(target_correction=1e-2, max_correction=1e-1, max_contraction=0.25)
+#: The least total cost including repair that never lacked a root after repair: for families
+#: whose checks catch every miss (the five-point solver's default; 0.94x DEFAULT's old steps).
+FAST = TrackerOptions(target_correction=1e-2, max_correction=0.15, max_contraction=0.1, growth=3.0)
 
 
 class TrackCode(IntEnum):

@@ -67,7 +67,7 @@ from homotopy.homotopy import StraightLineHomotopy, homotopy_structure, random_g
 from homotopy.jumps import projective_distance
 from homotopy.result import STATUS_CODES, PathStatus, _STATUS_LIST, complex_pairs, format_table
 from homotopy.solve import SolverOptions, as_generator, solve_homotopy
-from homotopy.tracker import aligned_basis, endpoint_report
+from homotopy.tracker import FAST, aligned_basis, endpoint_report
 from homotopy.start import StartSystem, linear_product_start_system, normalize_to_patches, _expand_products
 
 from . import coplanarity, quaternion as quat, solutions as sol
@@ -659,6 +659,15 @@ class FivePointResult:
 
 
 # --------------------------------------------------------------------------- solve
+#: The solver's default settings: the :data:`~homotopy.tracker.FAST` tracker, the fewest
+#: tracker steps including repair among the settings that never lacked a root after repair in
+#: ``studies/tracker_tuning.py`` (five-point rays 13.1 and scenes 17.2 steps per path against
+#: DEFAULT's 18.2 and 24.7).  Nothing is taken on trust: every instance must end at 20
+#: distinct non-singular roots confirmed by residual, or it is repaired (re-tracked with
+#: CONSERVATIVE, then fresh gammas) and otherwise reported as incomplete.
+OPTIONS = SolverOptions(tracker=FAST)
+
+
 def _setup(mode, p, rng) -> _Setup:
     if mode == "parameter":
         return _parameter_setup(_normalized_equations(p))
@@ -686,7 +695,7 @@ def _check_options(mode, digits, chunk_size, threads):
 
 def solve_five_point_batch(left, right=None, *, seed=None, mode: str = "parameter",
                            certify: bool = False, digits: int = None,
-                           options: SolverOptions = SolverOptions(), real_tol: float = 1e-8,
+                           options: SolverOptions = None, real_tol: float = 1e-8,
                            chunk_size: int = 4096, threads: int = None):
     """Solve many five-pair instances, tracking all their paths together.
 
@@ -722,6 +731,10 @@ def solve_five_point_batch(left, right=None, *, seed=None, mode: str = "paramete
     rng = as_generator(seed) if mode != "parameter" or isinstance(seed, np.random.Generator) else seed
     if mode == "parameter" and chunk_size < len(L):
         rng = as_generator(seed)
+    if options is None:
+        options = OPTIONS
+    elif not isinstance(options, SolverOptions):
+        raise ValueError(f"options must be a homotopy.SolverOptions, got {type(options).__name__}")
     if threads is not None and threads != options.threads:
         options = _with_threads(options, int(threads))
     p = _parameters(L, Rr)
@@ -747,7 +760,7 @@ def solve_five_point_batch(left, right=None, *, seed=None, mode: str = "paramete
 
 
 def solve_five_point(left, right=None, *, seed=None, mode: str = "parameter", certify: bool = False,
-                     digits: int = None, options: SolverOptions = SolverOptions(),
+                     digits: int = None, options: SolverOptions = None,
                      real_tol: float = 1e-8, threads: int = None) -> FivePointResult:
     """Every solution of the relative orientation problem for five ray pairs.
 
@@ -768,8 +781,9 @@ def solve_five_point(left, right=None, *, seed=None, mode: str = "parameter", ce
     digits : int, optional
         Polish every solution in mpmath to this many digits (>= 16); the
         mpmath points are in ``polished``.
-    options : homotopy.SolverOptions
-        Tracker, endgame and repair settings.
+    options : homotopy.SolverOptions, optional
+        Tracker, endgame and repair settings; default :data:`OPTIONS` (the
+        :data:`~homotopy.tracker.FAST` tracker).
     real_tol : float
         Relative imaginary part below which a solution counts as real.
     threads : int, optional
