@@ -133,7 +133,7 @@ def five_point_system() -> PolynomialSystem:
 
 def _parameters(left, right):
     """(N, 45) parameters ``l_i r_i^T`` from (N, 5, 3) ray arrays."""
-    return np.einsum("nia,nib->niab", left, right).reshape(left.shape[0], 45)
+    return (left[:, :, :, None] * right[:, :, None, :]).reshape(left.shape[0], 45)
 
 
 def bq_system(rays) -> PolynomialSystem:
@@ -278,10 +278,10 @@ def _normalized_equations(p):
     B10, expand, weight = _upper_maps()
     N = len(p)
     M10 = np.asarray(p, dtype=np.float64).reshape(N, 5, 9) @ B10            # (N, 5, 10)
-    M10 = M10 / np.sqrt((M10 * M10) @ weight)[..., None]
+    M10 /= np.sqrt((M10 * M10) @ weight)[..., None]
     out = np.empty((N, 84))
-    out[:, :80] = M10[..., expand].reshape(N, 80)
     out[:, 80:] = 0.5
+    np.take(M10, expand, axis=-1, out=out[:, :80].reshape(N, 5, 16))       # (a view of out)
     return out
 
 
@@ -384,14 +384,23 @@ def _start_coefficients():
 
 def _parameter_setup(quality) -> _Setup:
     """The parameter homotopy from the stored instance to ``quality`` (N, 84), normalised equations."""
-    B0, X, rep = _start_instance()
+    B0, _, _ = _start_instance()
     N = len(quality)
     B = _aligned_basis(quality[:, :80].reshape(N, 5, 16), B0)
     a = np.empty((N, 84), dtype=np.complex128)
     a[:, :80] = np.swapaxes(B, 1, 2).reshape(N, 80)
     a[:, 80:] = 0.5
     h = StraightLineHomotopy._parameter(_structure(), a, _start_coefficients())
-    return _Setup(h, X[rep], True, quality)
+    return _Setup(h, _start_roots(), True, quality)
+
+
+@lru_cache(maxsize=None)
+def _start_roots():
+    """The tracked start roots (one of each swap pair; read-only)."""
+    _, X, rep = _start_instance()
+    X = np.ascontiguousarray(X[rep])
+    X.flags.writeable = False
+    return X
 
 
 def _generate_start_instance(seed: int = START_SEED):

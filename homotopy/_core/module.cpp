@@ -140,11 +140,11 @@ void run_parallel(const hc::Program& P, const hc::Settings& s, std::vector<hc::J
     nb::gil_scoped_release release;
     std::atomic<size_t> counter{0};
     const int n_jobs = static_cast<int>(jobs.size());
-    // no more workers than pairs of paths; four lanes per worker when each has many paths
-    // (the cheapest per path step), two otherwise (as cheap per step with 128-bit vectors,
-    // and fewer idle lanes at the end of a small batch); with 256-bit vectors always four
+    // no more workers than pairs of paths; lanes as wide as the vectors: two lanes (one
+    // 128-bit vector per complex component) or, with 256-bit vectors, four (measured faster
+    // per path step for single instances and batches alike)
     const int workers = std::max(1, std::min(threads, (n_jobs + 1) / 2));
-    const int lanes = (n_jobs >= 16 * workers || HC_WIDE) ? 4 : 2;
+    const int lanes = HC_WIDE ? 4 : 2;
     hc::Pool::run(workers, [&](int) {
         SharedJobs src(jobs, counter);
         hc::run_jobs(P, s, src, lanes);
