@@ -149,17 +149,20 @@ def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None, ima
     # rare singular endpoints: track straight to 0 and re-track those paths to t_e.  With
     # affine groups keep the point at t_e of every path (the valuation test needs it too).
     checkpoint = infinity is not None
-    st = track_waypoints(h, X0, [1.0, te, 0.0] if checkpoint else [1.0, 0.0], tracker, active=active,
+    st = track_waypoints(h, X0, _waypoints(te) if checkpoint else _STRAIGHT, tracker, active=active,
                          refine_iterations=opts.refine_iterations, quality=quality,
                          keep_waypoints=checkpoint, threads=th,
                          verdict=(opts.residual_tol, opts.singular_condition, opts.duplicate_tol),
                          image=image)
     x, res, cond, good = st.x, st.residual, st.condition, st.good      # good: see _nonsingular
-    steps = (st.accepted + st.rejected).astype(np.int64)
+    accepted, rejected = st.accepted.astype(np.int64), st.rejected.astype(np.int64)
+    steps = accepted + rejected
     if good.all():      # every path ended at a non-singular root: nothing more to decide
         return dict(x=x, status=np.full((N, P), _SUCCESS, dtype=np.int64), residual=res, condition=cond,
-                    winding=np.ones((N, P), dtype=np.int64), accepted=st.accepted.astype(np.int64),
-                    rejected=st.rejected.astype(np.int64), steps=steps, clean=st.clean)
+                    winding=np.ones((N, P), dtype=np.int64), accepted=accepted, rejected=rejected,
+                    steps=steps, clean=st.clean)
+    if active is None:
+        active = np.ones((N, P), dtype=bool)
     reached = st.code == TrackCode.REACHED
     if checkpoint:
         reached1 = active & (reached | (st.segment >= 1))    # made it to t_e
@@ -215,15 +218,25 @@ def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None, ima
             m_e = infinity(x_te)
             m_f = infinity(st.x)
             t_f = np.maximum(np.abs(st.t), 1e-300)
-            with np.errstate(divide="ignore", invalid="ignore"):
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
                 v = np.log(m_f / m_e) / np.log(t_f / te)
             diverging = unresolved & (t_f < 1e-4) & (m_f < 1e-3) & (v > opts.infinity_valuation)
             inf |= diverging
             x = np.where(diverging[..., None], st.x, x)
         status[inf] = _AT_INFINITY
     return dict(x=x, status=status, residual=res, condition=cond, winding=winding,
-                accepted=st.accepted.astype(np.int64), rejected=st.rejected.astype(np.int64), steps=steps,
-                clean=np.zeros(N, dtype=bool))
+                accepted=accepted, rejected=rejected, steps=steps, clean=np.zeros(N, dtype=bool))
+
+
+_STRAIGHT = np.array([1.0, 0.0], dtype=np.complex128)     # track straight from 1 to 0
+_STRAIGHT.flags.writeable = False
+
+
+@lru_cache(maxsize=8)
+def _waypoints(te):
+    w = np.array([1.0, te, 0.0], dtype=np.complex128)
+    w.flags.writeable = False
+    return w
 
 
 def _endgame_where_needed(h, x_te, eg, endgame, tracker, threads):
@@ -339,14 +352,13 @@ def solve_homotopy(h: StraightLineHomotopy, X0, *, options: SolverOptions = Solv
     X0 = np.ascontiguousarray(X0)
     P = X0.shape[1]
     groups = h.groups
-    active = np.ones((N, P), dtype=bool)
     Q = None if quality is None else np.atleast_2d(np.asarray(quality, dtype=np.complex128))
     pick = (lambda inst: Q if Q is None or len(Q) == 1 else Q[inst])
     image = None
     if symmetry is not None and not callable(symmetry):
         image = np.asarray(symmetry, dtype=np.int64)
         symmetry = (lambda X, perm=image: X[..., perm])
-    out = _pipeline(h, X0, active, options.tracker, options.endgame, options, infinity, Q, image)
+    out = _pipeline(h, X0, None, options.tracker, options.endgame, options, infinity, Q, image)
     out["retracked"] = np.zeros((N, P), dtype=bool)
     out["start"] = X0
     work = out.pop("steps").sum(axis=1)

@@ -372,7 +372,8 @@ def track_waypoints(homotopy, x0, waypoints, options: TrackerOptions = DEFAULT, 
     N, P, n = x.shape
     if h.n_instances not in (1, N):
         raise ValueError(f"x0: the homotopy has {h.n_instances} instances, x0 has {N}")
-    w = _c(waypoints, "waypoints")
+    w = waypoints if type(waypoints) is np.ndarray and waypoints.dtype == np.complex128 and \
+        waypoints.flags.c_contiguous else _c(waypoints, "waypoints")
     if w.ndim != 1 and w.shape[:2] != (N, P):
         try:
             w = _c(np.broadcast_to(w, (N, P) + w.shape[-1:]))
@@ -383,20 +384,20 @@ def track_waypoints(homotopy, x0, waypoints, options: TrackerOptions = DEFAULT, 
     q = None if quality is None else _c(quality, "quality")
     it = -1 if refine_iterations is None else int(refine_iterations)
     xw = np.empty((N, P, w.shape[-1], n) if keep_waypoints else (0,), dtype=np.complex128)
-    ints = np.zeros((N, P, 4), dtype=np.int32)
-    floats = np.zeros((N, P, 7))
-    floats[..., 4:] = np.inf
+    ints = np.empty((N, P, 4), dtype=np.int32)       # every entry written by the core
+    floats = np.empty((N, P, 7))
     if verdict is not None:
         v = np.asarray(verdict, dtype=np.float64)
         good, clean = np.zeros((N, P), dtype=np.uint8), np.zeros(N, dtype=np.uint8)
         img = _NO_IMAGE if image is None else np.ascontiguousarray(image, dtype=np.int64)
     else:
         v, good, clean, img = _NO_VERDICT, _NO_FLAGS, _NO_FLAGS, _NO_IMAGE
-    _core_ext.track(h.program, h.a, h.delta, x, w, _mask(active, (N, P)), options._settings(), it, q,
+    _core_ext.track(h.program, h.a, h.delta, x, w, _ALL if active is None else _mask(active, (N, P)),
+                    options._settings(), it, q,
                     xw, ints, floats, v, img, good, clean, _threads(threads))
     refined = refine_iterations is not None
     return TrackState(x=x, code=ints[..., 0], segment=ints[..., 1], tau=floats[..., 0],
-                      t=floats[..., 2] + 1j * floats[..., 3], accepted=ints[..., 2], rejected=ints[..., 3],
+                      t=floats[..., 2:4].view(np.complex128)[..., 0], accepted=ints[..., 2], rejected=ints[..., 3],
                       step=floats[..., 1], x_waypoints=xw if keep_waypoints else None,
                       residual=floats[..., 4] if refined else None,
                       condition=floats[..., 5] if refined else None,
@@ -405,6 +406,7 @@ def track_waypoints(homotopy, x0, waypoints, options: TrackerOptions = DEFAULT, 
                       clean=clean.view(bool) if verdict is not None else None)
 
 
+_ALL = np.empty((0, 0), dtype=np.uint8)     # every path active
 _NO_VERDICT = np.empty(0)
 _NO_FLAGS = np.empty(0, dtype=np.uint8)
 _NO_IMAGE = np.empty(0, dtype=np.int64)
@@ -684,7 +686,9 @@ def endpoint_report(x, group_of, tol, observables=None, coefficients=None, image
     real = np.empty((N, P2), dtype=np.uint8)
     values = np.empty((N, P2, m), dtype=np.complex128)
     img = np.empty(0, dtype=np.int64) if image is None else np.ascontiguousarray(image, dtype=np.int64)
-    _core_ext.report(X, img, np.ascontiguousarray(group_of, dtype=np.int64),
-                     np.ascontiguousarray(np.broadcast_to(tol, (N, P2)), dtype=np.float64), prog, c, z,
-                     realness, real, values)
+    tol = np.asarray(tol, dtype=np.float64)
+    if tol.shape != (N, P2):
+        tol = np.broadcast_to(tol, (N, P2))
+    _core_ext.report(X, img, np.ascontiguousarray(group_of, dtype=np.int64), np.ascontiguousarray(tol), prog, c,
+                     z, realness, real, values)
     return z, realness, real.view(bool), values

@@ -914,14 +914,20 @@ def _classify(out, L, Rr, mode, seed, certify, digits, real_tol, p, symmetric):
     signs) and the twisted-pair partners, on whole arrays.
     """
     status, cond, resid = out["status"], out["condition"], out["residual"]
+    all_ok = not (status != _SUCC).any()     # the common case: every path at a non-singular root
     if symmetric:
-        status, cond, resid = (np.concatenate([v, v], axis=1) for v in (status, cond, resid))
-    N, P = status.shape
-    singular = status == _SING
-    finite = (status == _SUCC) | singular
+        cond, resid = np.concatenate((cond, cond), axis=1), np.concatenate((resid, resid), axis=1)
+        status = status if all_ok else np.concatenate((status, status), axis=1)
+    N, P = cond.shape
     # a solution is real when its bilinear-unit groups have a negligible imaginary part (a real
     # direction times any complex factor becomes real, up to sign, under this scaling)
-    tol = np.where(finite, np.where(singular, real_tol, real_tol * np.maximum(1.0, cond * 1e-8)), -1.0)
+    if all_ok:
+        singular = finite = None
+        tol = np.maximum(cond, 1e8) * (real_tol * 1e-8)
+    else:
+        singular = status == _SING
+        finite = (status == _SUCC) | singular
+        tol = np.where(finite, np.where(singular, real_tol, real_tol * np.maximum(1.0, cond * 1e-8)), -1.0)
     Z, _, is_real, obs = endpoint_report(out["x"], _GROUP_OF, tol, _observables(),
                                          image=_SWAP if symmetric else None)
     q, d = Z[:, :, :4], Z[:, :, 4:]
@@ -937,32 +943,40 @@ def _classify(out, L, Rr, mode, seed, certify, digits, real_tol, p, symmetric):
     br = (breal @ Rt)[..., 0, :]                                     # b . r
     rl = (lp * Rt).sum(axis=-2)                                      # r . l'
     ab = np.concatenate([bl - br * rl, bl * rl - br], axis=-1)      # alpha, beta (up to |c|^2 > 0)
-    n_plus, n_minus = (ab > 0).sum(-1), (ab < 0).sum(-1)
-    is_pos = is_real & (np.maximum(n_plus, n_minus) == 10)
+    balance = np.sign(ab).sum(axis=-1)                               # positive minus negative
+    is_pos = is_real & (np.abs(balance) == 10)
     # the baseline sign with more positive distances, and E's canonical sign (the first entry
     # of at least half the largest magnitude positive; :func:`relori.solutions.normalize_essential`)
-    flip = is_real & (n_minus > n_plus)
-    mag = np.abs(E.real)
+    flip = is_real & (balance < 0)
+    Er = E.real
+    mag = np.abs(Er)
     k = np.argmax(mag >= 0.5 * mag.max(axis=-1, keepdims=True), axis=-1)
-    se = np.where(is_real, np.sign(E.real[_rows(N, P) + (k,)]), 1.0)
+    se = np.where(is_real, np.sign(Er[_rows(N, P) + (k,)]), 1.0)
     sd = np.where(flip, -1.0, 1.0)[..., None]
     d, bv = d * sd, bv * sd
     E = (E * se[..., None]).reshape(N, P, 3, 3)
     if mode == "linear_product":
         X = out["x"]
         Dm = projective_distance(X[:, :, None, :], _swap(X)[:, None, :, :], _GROUPS)   # (N, P, P)
-        Dm = np.where(finite[:, None, :], Dm, np.inf)
+        if not all_ok:
+            Dm = np.where(finite[:, None, :], Dm, np.inf)
         jmin = np.argmin(Dm, axis=-1)
         partner = np.where(np.take_along_axis(Dm, jmin[..., None], -1)[..., 0] < 1e-6, jmin, -1)
         factor = 1
     else:   # the second half of the paths are the swaps of the first
         partner = _half_turn_partners(N, P)
         factor = 2
-    n_inf = (status == _INF).sum(axis=1)
-    n_failed = (~finite).sum(axis=1) - n_inf
-    all_finite = finite.all(axis=1)
-    jd, jr, fp = out["jumps_detected"] * factor, out["jumps_repaired"] * factor, out["first_pass_distinct"] * factor
-    work = out["work"]
+    if all_ok:
+        n_inf = n_failed = np.zeros(N, dtype=np.int64)
+        all_finite = np.ones(N, dtype=bool)
+        names = [_NAMES[_SUCC]] * P
+    else:
+        n_inf = (status == _INF).sum(axis=1)
+        n_failed = (~finite).sum(axis=1) - n_inf
+        all_finite = finite.all(axis=1)
+    jd, jr, fp = out["jumps_detected"].tolist(), out["jumps_repaired"].tolist(), out["first_pass_distinct"].tolist()
+    work = out["work"].tolist()
+    no_singular = np.zeros(P, dtype=bool)
     Xfull = None
     results = []
     for i in range(N):
@@ -976,11 +990,12 @@ def _classify(out, L, Rr, mode, seed, certify, digits, real_tol, p, symmetric):
             dual = np.where((pf >= 0) & finite[i][np.maximum(pf, 0)], idx[np.maximum(pf, 0)], -1)
         res = FivePointResult(
             q=q[i][sel], d=d[i][sel], R=Rm[i][sel], b=bv[i][sel], E=E[i][sel], is_real=is_real[i][sel],
-            is_positive=is_pos[i][sel], is_singular=singular[i][sel], dual_index=dual,
-            residual=resid[i][sel], condition=cond[i][sel], path_status=[_NAMES[v] for v in status[i].tolist()],
+            is_positive=is_pos[i][sel], is_singular=no_singular.copy() if all_ok else singular[i][sel],
+            dual_index=dual, residual=resid[i][sel], condition=cond[i][sel],
+            path_status=list(names) if all_ok else [_NAMES[v] for v in status[i].tolist()],
             n_paths=P, n_at_infinity=int(n_inf[i]), n_failed=int(n_failed[i]),
-            jumps_detected=int(jd[i]), jumps_repaired=int(jr[i]), mode=mode, seed=seed,
-            first_pass_distinct=int(fp[i]), n_steps=int(work[i]))
+            jumps_detected=jd[i] * factor, jumps_repaired=jr[i] * factor, mode=mode, seed=seed,
+            first_pass_distinct=fp[i] * factor, n_steps=work[i])
         if certify or digits is not None:
             if Xfull is None:
                 Xfull = np.concatenate([out["x"], _swap(out["x"])], axis=1) if symmetric else out["x"]

@@ -5,6 +5,7 @@
 #include <nanobind/ndarray.h>
 #include <nanobind/stl/string.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <complex>
@@ -211,7 +212,9 @@ void track(const hc::Program& P, In<cplx> a, In<cplx> delta, Buf<cplx> x, In<cpl
             "waypoints must have shape (K + 1,) or (N, P, K + 1)");
     const size_t K1 = waypoints.shape(waypoints.ndim() - 1);
     require(K1 >= 2, "waypoints: need at least two (one segment)");
-    require(active.ndim() == 2 && active.shape(0) == N && active.shape(1) == Pn, "active must have shape (N, P)");
+    const bool all_active = active.size() == 0;     // empty: every path
+    require(all_active || (active.ndim() == 2 && active.shape(0) == N && active.shape(1) == Pn),
+            "active must have shape (N, P)");
     const bool keep = x_waypoints.size() > 0;
     require(!keep || (x_waypoints.ndim() == 4 && x_waypoints.shape(0) == N && x_waypoints.shape(1) == Pn &&
                       x_waypoints.shape(2) == K1 && x_waypoints.shape(3) == n),
@@ -227,8 +230,19 @@ void track(const hc::Program& P, In<cplx> a, In<cplx> delta, Buf<cplx> x, In<cpl
     cx* X = reinterpret_cast<cx*>(x.data());
     cx* XW = keep ? reinterpret_cast<cx*>(x_waypoints.data()) : nullptr;
     double* F = floats.data();
+    int32_t* I = ints.data();
+    std::vector<uint8_t> every;
+    if (all_active) every.assign(N * Pn, 1);
+    const uint8_t* act = all_active ? every.data() : active.data();
+    // every output entry is written: zeros, and no quality (inf) unless a refined end sets it
+    std::fill(I, I + N * Pn * N_INTS, 0);
     for (size_t k = 0; k < N * Pn; ++k) {
-        if (!active.data()[k]) continue;
+        double* fk = F + k * N_FLOATS;
+        std::fill(fk, fk + F_RESIDUAL, 0.0);
+        std::fill(fk + F_RESIDUAL, fk + N_FLOATS, std::numeric_limits<double>::infinity());
+    }
+    for (size_t k = 0; k < N * Pn; ++k) {
+        if (!act[k]) continue;
         const size_t i = k / Pn;
         hc::Job j;
         j.a = A.row(i);
@@ -246,9 +260,8 @@ void track(const hc::Program& P, In<cplx> a, In<cplx> delta, Buf<cplx> x, In<cpl
         jobs.push_back(j);
     }
     run_parallel(P, s, jobs, threads);
-    int32_t* I = ints.data();
     for (size_t k = 0; k < N * Pn; ++k) {
-        if (!active.data()[k]) continue;
+        if (!act[k]) continue;
         const hc::PathState& st = states[k];
         int32_t* ik = I + k * N_INTS;
         double* fk = F + k * N_FLOATS;
@@ -267,7 +280,7 @@ void track(const hc::Program& P, In<cplx> a, In<cplx> delta, Buf<cplx> x, In<cpl
         require(image.size() == 0 || (image.ndim() == 1 && image.shape(0) == n), "image must have shape (n,)");
         require(good.size() == N * Pn && clean.size() == N, "good (N, P) and clean (N,) outputs needed");
         nb::gil_scoped_release release;
-        verdicts(P, X, N, Pn, ints.data(), F, active.data(), verdict.data(),
+        verdicts(P, X, N, Pn, ints.data(), F, act, verdict.data(),
                  image.size() ? image.data() : nullptr, good.data(), clean.data());
     }
 }
