@@ -448,7 +448,8 @@ def system_bounds(system) -> dict:
     dehomogenised system (each projective group contributes a linear
     equation), as used by ``start_system="total_degree"``.
     """
-    return dict(_bounds(system.group_degrees().tobytes(), system.group_degrees().shape,
+    gd = system.group_degrees()
+    return dict(_bounds(gd.tobytes(), gd.shape,
                         tuple(g.dimension for g in system.groups), tuple(system.degrees.tolist())))
 
 

@@ -173,15 +173,25 @@ class PolynomialSystem:
         seen = sorted(i for g in out for i in g.indices)
         if seen != list(range(n)):
             raise ValueError(f"groups must partition the {n} variables exactly once each, got {seen}")
-        for g in out:
-            if g.projective:
-                deg = self.term_exponents[:, list(g.indices)].sum(axis=1)
-                for k in range(self.n_equations):
-                    dk = deg[self.term_equation == k]
-                    if dk.size and (dk != dk[0]).any():
-                        raise ValueError(
-                            f"groups: equation {k} is not homogeneous in projective group {g.indices}")
+        proj = [g for g in out if g.projective]
+        if proj and len(self.term_equation):
+            deg = self._degrees_in(proj)                                 # (T, G)
+            hi = np.full((self.n_equations, len(proj)), np.iinfo(np.int64).min)
+            lo = np.full((self.n_equations, len(proj)), np.iinfo(np.int64).max)
+            np.maximum.at(hi, self.term_equation, deg)
+            np.minimum.at(lo, self.term_equation, deg)
+            bad = np.argwhere((hi != lo) & (hi >= lo))                   # equations with terms only
+            if len(bad):
+                k, j = bad[0]
+                raise ValueError(f"groups: equation {k} is not homogeneous in projective group {proj[j].indices}")
         return tuple(out)
+
+    def _degrees_in(self, groups) -> np.ndarray:
+        """Degree of every term in every group, shape (n_terms, len(groups))."""
+        member = np.zeros((self.n_variables, len(groups)), dtype=np.int64)
+        for j, g in enumerate(groups):
+            member[list(g.indices), j] = 1
+        return self.term_exponents @ member
 
     def with_groups(self, groups) -> "PolynomialSystem":
         """Return the same equations with another variable grouping."""
@@ -206,9 +216,8 @@ class PolynomialSystem:
         """Degree of each equation in each group, shape (n_equations, n_groups)."""
         groups = self.groups if groups is None else self._check_groups(groups)
         out = np.zeros((self.n_equations, len(groups)), dtype=np.int64)
-        for j, g in enumerate(groups):
-            np.maximum.at(out[:, j], self.term_equation,
-                          self.term_exponents[:, list(g.indices)].sum(axis=1))
+        if len(self.term_equation):
+            np.maximum.at(out, self.term_equation, self._degrees_in(groups))
         return out
 
     @property
