@@ -55,6 +55,8 @@ __all__ = [
 
 
 def _finite_real(x, name: str) -> np.ndarray:
+    if type(x) is np.ndarray and x.dtype == np.float64:       # the common case, no questions
+        return x.copy()
     try:
         a = np.asarray(x)
     except Exception as exc:  # pragma: no cover - exotic inputs
@@ -74,6 +76,9 @@ def _rows(mask: np.ndarray, limit: int = 5) -> str:
     return f"row(s) {shown}{more}"
 
 
+_UNIT_TOL = 8 * np.finfo(float).eps     # |r . r - 1| of a ray kept as it is
+
+
 def _validate_rays(x, name: str) -> np.ndarray:
     """Return a read-only (n, 3) float64 array of unit vectors, or raise."""
     a = _finite_real(x, name)
@@ -81,6 +86,11 @@ def _validate_rays(x, name: str) -> np.ndarray:
         raise ValueError(f"{name} must have shape (n, 3), got shape {a.shape}")
     if a.shape[0] < 1:
         raise ValueError(f"{name} must contain at least one ray, got n = 0")
+    # the common case, rays already unit to a few ulp (NaN, inf and zero rays fail this test
+    # and get the checks below): kept bit for bit
+    if (np.abs(np.einsum("ij,ij->i", a, a) - 1.0) <= _UNIT_TOL).all():
+        a.setflags(write=False)
+        return a
     bad = ~np.all(np.isfinite(a), axis=1)
     if np.any(bad):
         raise ValueError(f"{name} contains NaN or inf in {_rows(bad)}")
@@ -92,7 +102,7 @@ def _validate_rays(x, name: str) -> np.ndarray:
     s = s / np.linalg.norm(s, axis=1, keepdims=True)
     # Rays that are already unit (to a few ulp) are kept bit for bit, so that
     # re-validating stored rays (subset, from_dict) is exact and idempotent.
-    unit = np.abs(np.einsum("ij,ij->i", a, a) - 1.0) <= 8 * np.finfo(float).eps
+    unit = np.abs(np.einsum("ij,ij->i", a, a) - 1.0) <= _UNIT_TOL
     a = np.where(unit[:, None], a, s)
     a.setflags(write=False)
     return a
