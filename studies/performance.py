@@ -23,9 +23,12 @@ among ours (0 missed).  Measured, all in one run:
     five points both ``RANSAC`` and ``LMEDS`` call the five-point kernel once
     and return every real solution, stacked) and PoseLib's
     ``essential_matrix_5pt`` (all real essential matrices) and
-    ``relpose_5pt`` (poses that pass its cheirality test).  Each closed-form
-    call is repeated ``--reps`` times per instance and averaged (they take
-    microseconds).  Reported as medians and 90th percentiles with 95%
+    ``relpose_5pt`` (poses that pass its cheirality test).  Each method is
+    timed as the mean of consecutive calls on the instance: ``--reps`` for
+    the closed-form ones (they take microseconds), ``--reps-ours`` (5) for
+    ours, one for Horn's iteration; the first of our calls on an instance,
+    made right after the other methods ran (colder caches), is reported
+    too.  Reported as medians and 90th percentiles with 95%
     distribution-free intervals and as paired ratios (per instance, median of
     the ratios) against our default mode and against PoseLib;
 (b) batches: ``solve_five_point_batch`` on ``--batch`` instances in each
@@ -52,7 +55,7 @@ missing ones are skipped and the report says so.
 
 Usage::
 
-    python -m studies.performance [--n 1000] [--n-single 500] [--batch 2000] [--reps 20]
+    python -m studies.performance [--n 1000] [--n-single 500] [--batch 2000] [--reps 20] [--reps-ours 5]
         [--seed 0] [--workers 2]
 """
 
@@ -368,10 +371,11 @@ def _callables(avail, L, R, scene, seed, i, perturb):
     return calls
 
 
-def part_single(seed, n, reps, perturb, avail, quiet):
+def part_single(seed, n, reps, perturb, avail, quiet, reps_ours=5):
     meth = [m[0] for m in methods(avail)]
     fast = {k for k, _, fam in methods(avail) if fam == "closed form"}
     T = {m: np.zeros(n) for m in meth}
+    first = {m: np.zeros(n) for m in OURS}      # ours: the first call on the instance alone
     checks = dict(ok={k: 0 for k in OURS}, refine_truth=0, refine_success=0, gs_all=0, gs_truth=0,
                   n_E=[])
     # warm-up (imports, caches, the parameter mode's generic instance)
@@ -385,11 +389,15 @@ def part_single(seed, n, reps, perturb, avail, quiet):
         order = meth[i % len(meth):] + meth[:i % len(meth)]
         out = {}
         for m in order:
-            k = reps if m in fast else 1
+            k = reps if m in fast else (reps_ours if m in OURS else 1)
             t = time.perf_counter()
-            for _ in range(k):
+            out[m] = calls[m]()
+            t1 = time.perf_counter()
+            for _ in range(k - 1):
                 out[m] = calls[m]()
             T[m][i] = (time.perf_counter() - t) / k
+            if m in first:
+                first[m][i] = t1 - t
         for k in OURS:
             checks["ok"][k] += out[k].status == "ok"
         Eo = ours_real_E(out[BASE])
@@ -405,7 +413,7 @@ def part_single(seed, n, reps, perturb, avail, quiet):
         checks["gs_truth"] += bool(len(Eg) and e_distance(Et[None], Eg).min() < TRUTH_TOL)
         prog.update()
     prog.close()
-    return dict(n=n, times=T, checks=checks, reps=reps)
+    return dict(n=n, times=T, first=first, checks=checks, reps=reps, reps_ours=reps_ours)
 
 
 def part_batch(seed, B, quiet):
@@ -467,6 +475,10 @@ def _report(args, argv, avail, single, batch, agree, machine, elapsed):
         rows.append((f"ours, default mode, one instance, {where}: 90th percentile",
                      f"<= {_t(TARGET_P90)} on 2 cores", f"{_t(p90)} ({p90 / TARGET_P90:.2f}x the target)",
                      f"[{_t(lo)}, {_t(hi)}]", _verdict_ci(lo, hi, TARGET_P90)))
+    med, (lo, hi) = median_ci(single["first"][BASE])
+    rows.append((f"ours, default mode, default threads: the first of the {single['reps_ours']} calls on each "
+                 "instance alone (made right after the other methods' calls: colder caches)", "—",
+                 _t(med), f"[{_t(lo)}, {_t(hi)}]", "measured"))
     if "pl_essential" in T:
         for key, where in ((BASE, "default threads"), (BASE + "_t1", "threads=1")):
             r, (rlo, rhi) = paired(T[key], T["pl_essential"])
@@ -550,7 +562,8 @@ def _report(args, argv, avail, single, batch, agree, machine, elapsed):
     nE = np.array(ch["n_E"])
     tnotes = [
         f"{n} noise-free five-point synthetic scenes, every method on every instance in turn "
-        f"(closed-form calls repeated {single['reps']} times per instance and averaged); ours "
+        f"(each method timed as the mean of consecutive calls on the instance: the closed-form ones "
+        f"{single['reps']}, ours {single['reps_ours']}, Horn's iteration 1); ours "
         f"complete (status ok): " + ", ".join(f"{k} {ch['ok'][k]}/{n}" for k in OURS) + ". "
         f"'Ours default' is the {DEFAULT_MODE} mode with the default threads (every core of the process, "
         f"{cores} here; `threads=None`); the threads=1 rows are the same on one thread. "
@@ -706,6 +719,8 @@ def main(argv=None) -> dict:
     p.add_argument("--batch", type=int, default=2000, help="batch size for our batched timings (default 2000)")
     p.add_argument("--reps", type=int, default=20,
                    help="repetitions of each closed-form call per instance (default 20)")
+    p.add_argument("--reps-ours", type=int, default=5,
+                   help="consecutive calls of each of our solvers per instance, averaged (default 5)")
     p.add_argument("--perturb", type=float, default=0.05,
                    help="rotation (rad) of the truth that starts refine (default 0.05)")
     p.add_argument("--agree-tol", type=float, default=1e-6,
@@ -713,7 +728,7 @@ def main(argv=None) -> dict:
     p.add_argument("--chunk", type=int, default=250, help="instances per agreement task (default 250)")
     argv = list(sys.argv[1:] if argv is None else argv)
     args = p.parse_args(argv)
-    for name in ("n_single", "batch", "reps", "chunk"):
+    for name in ("n_single", "batch", "reps", "reps_ours", "chunk"):
         if getattr(args, name) < 1:
             p.error(f"--{name.replace('_', '-')} must be >= 1")
     t0 = time.perf_counter()
@@ -724,7 +739,7 @@ def main(argv=None) -> dict:
         print(f"[peers] installed: {have}", file=sys.stderr, flush=True)
     agree = {kind: part_agreement(kind, args.seed, args.n, args.chunk, args.agree_tol, args.workers, args.quiet)
              for kind in ("scene", "random")}
-    single = part_single(args.seed, args.n_single, args.reps, args.perturb, avail, args.quiet)
+    single = part_single(args.seed, args.n_single, args.reps, args.perturb, avail, args.quiet, args.reps_ours)
     batch = part_batch(args.seed, args.batch, args.quiet)
     elapsed = time.perf_counter() - t0
     md = _report(args, argv, avail, single, batch, agree, machine, elapsed)

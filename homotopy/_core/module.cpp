@@ -141,10 +141,12 @@ void run_parallel(const hc::Program& P, const hc::Settings& s, std::vector<hc::J
     nb::gil_scoped_release release;
     std::atomic<size_t> counter{0};
     const int n_jobs = static_cast<int>(jobs.size());
-    // no more workers than pairs of paths; lanes as wide as the vectors: two lanes (one
-    // 128-bit vector per complex component) or, with 256-bit vectors, four (measured faster
-    // per path step for single instances and batches alike)
-    const int workers = std::max(1, std::min(threads, (n_jobs + 1) / 2));
+    // a worker per eight paths at most: a second thread pays off on a long batch, but for a
+    // few short paths its wake-up and the wait for its last lane cost more than it saves (the
+    // ten paths of one five-point instance run faster on one core, the more so when other
+    // libraries' idle threads occupy the other); lanes as wide as the vectors: two (one
+    // 128-bit vector per complex component) or, with 256-bit vectors, four
+    const int workers = std::max(1, std::min(threads, n_jobs / 8));
     const int lanes = HC_WIDE ? 4 : 2;
     hc::Pool::run(workers, [&](int) {
         SharedJobs src(jobs, counter);
