@@ -47,6 +47,7 @@ import numpy as np
 
 from relori import quaternion as quat
 from relori import relative_orientation, solve_five_point_batch
+from relori.fivepoint import MODES
 from relori.coplanarity import triple_products, weights_ijcv
 from relori.images import check_matches, disparity_correspondences, load_motorcycle, match_features
 from relori.rays import from_pixels
@@ -485,8 +486,8 @@ def _report(args, argv, fp, sizes, feat, pair, machine, elapsed):
            f"matches, its inlier set was {_stability(sens.robust)} "
            f"and the chi-square test {'passed' if sens.chi2_passed else 'failed'}."
            if sens.success else f"failed: {sens.message}.")
-        + " Confidence 0.99, batches of 16 subsets, five-point mode symmetric (10 paths per "
-        "subset).",
+        + " Confidence 0.99, batches of 16 subsets, the five-point solver's default mode "
+        "(parameter: 10 paths per subset).",
         "- **Time.** The robust estimate's time is almost all five-point solving (column "
         "'time'); 1a solved "
         f"{n1} subsets in {fp['solve']:.1f} s of solver time ({n1 / max(fp['solve'], 1e-9):.1f} "
@@ -607,21 +608,27 @@ def _sizes(s):
     return vals
 
 
-def main(argv=None) -> dict:
+def parser():
+    """The command-line options."""
     p = make_parser(NAME, __doc__.split("\n\n")[0], n_default=200,
                     n_help="random 5-subsets of the disparity correspondences for part 1a",
                     workers_default=1)
     p.add_argument("--sizes", type=_sizes, default=[20, 100, 1000],
                    help="numbers of disparity correspondences for part 1b (default 20,100,1000)")
     p.add_argument("--chunk", type=int, default=50, help="subsets per batch in part 1a (default 50)")
-    p.add_argument("--mode", default="default", help="five-point mode in part 1a (default 'default')")
+    p.add_argument("--mode", default="parameter", choices=MODES,
+                   help="five-point mode in part 1a (default 'parameter', the solver's default)")
     p.add_argument("--ratio", type=float, default=0.9, help="SIFT ratio test (default 0.9)")
     p.add_argument("--cross-check", action="store_true", help="mutual nearest neighbours only")
     p.add_argument("--sigma-px", type=float, default=0.15,
                    help="ray-direction standard deviation per image for the robust mode, px (default 0.15)")
     p.add_argument("--n-seeds", type=int, default=3, help="robust runs with different seeds (default 3)")
+    return p
+
+
+def main(argv=None) -> dict:
     argv = list(sys.argv[1:] if argv is None else argv)
-    args = p.parse_args(argv)
+    args = parser().parse_args(argv)
     t0 = time.perf_counter()
     machine = machine_description()
     pair = load_motorcycle()
