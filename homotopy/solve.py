@@ -110,6 +110,13 @@ class SolverOptions:
         Default 0.1.
     threads : int or None
         Threads of the compiled tracker; None for every core of the process.
+    expect_nonsingular : bool
+        The family's roots are non-singular for generic data (the five-point
+        problem's 20): a path ending at a singular endpoint is suspect, like a
+        failed one, and gets re-tracked with ``retrack`` and then with fresh
+        gammas; an endpoint still singular after that is reported singular.
+        (Two close simple roots can look like one double root to a loose
+        tracker and its endgame.)  Default False.
     """
 
     tracker: TrackerOptions = DEFAULT
@@ -124,6 +131,7 @@ class SolverOptions:
     infinity_valuation: float = 0.1
     singular_residual_tol: float = 1e-6
     threads: int = None
+    expect_nonsingular: bool = False
 
 
 def _nonsingular(res, cond, step, opts):
@@ -382,8 +390,10 @@ def solve_homotopy(h: StraightLineHomotopy, X0, *, options: SolverOptions = Solv
         out["jumps_detected"] = out["jumps_repaired"] = np.zeros(N, dtype=np.int64)
         out["gamma"] = gamma
         return out
-    # 1. re-track jump clusters and failed paths from their start points, tightly
-    redo = involved | _unfinished(out["status"])
+    suspect = (lambda status: _unfinished(status) | (status == _SINGULAR)) if options.expect_nonsingular \
+        else _unfinished
+    # 1. re-track jump clusters and failed (or suspect) paths from their start points, tightly
+    redo = involved | suspect(out["status"])
     if redo.any():
         inst = np.nonzero(redo.any(axis=1))[0]
         sub = _pipeline(h.select(inst), X0[inst], redo[inst], options.retrack, options.endgame,
@@ -396,7 +406,7 @@ def solve_homotopy(h: StraightLineHomotopy, X0, *, options: SolverOptions = Solv
         involved, nj = _jumps(out, groups, options, symmetry)
     # 2. instances still inconsistent: every path again with a fresh gamma; keep the better run
     for _ in range(options.max_repair_rounds):
-        bad = involved | _unfinished(out["status"])
+        bad = involved | suspect(out["status"])
         if not bad.any():
             break
         rng = as_generator(rng)          # drawn only when needed (entropy for seed=None is slow)
@@ -408,8 +418,8 @@ def solve_homotopy(h: StraightLineHomotopy, X0, *, options: SolverOptions = Solv
         sub.pop("clean")
         _absorb_into_singular(sub, groups, options.duplicate_tol)
         _, nj2 = _jumps(sub, groups, options, symmetry)
-        score_old = nj[inst] + _unfinished(out["status"][inst]).sum(axis=1)
-        score_new = nj2 + _unfinished(sub["status"]).sum(axis=1)
+        score_old = nj[inst] + suspect(out["status"][inst]).sum(axis=1)
+        score_new = nj2 + suspect(sub["status"]).sum(axis=1)
         better = score_new < score_old
         if better.any():
             bi = inst[better]

@@ -673,8 +673,10 @@ class FivePointResult:
 #: ``studies/tracker_tuning.py`` (five-point rays 13.1 and scenes 17.2 steps per path against
 #: DEFAULT's 18.2 and 24.7).  Nothing is taken on trust: every instance must end at 20
 #: distinct non-singular roots confirmed by residual, or it is repaired (re-tracked with
-#: CONSERVATIVE, then fresh gammas) and otherwise reported as incomplete.
-OPTIONS = SolverOptions(tracker=FAST)
+#: CONSERVATIVE, then fresh gammas) and otherwise reported as incomplete; singular endpoints
+#: count as suspect (``expect_nonsingular``: generic instances have none, and two close roots
+#: can pass for a double one at FAST's steps).
+OPTIONS = SolverOptions(tracker=FAST, expect_nonsingular=True)
 
 
 def _setup(mode, p, rng) -> _Setup:

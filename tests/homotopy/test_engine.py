@@ -240,6 +240,17 @@ def test_double_root_winding_number_two():
     assert np.allclose(r.solutions(), -2)
 
 
+def test_expect_nonsingular_retracks_singular_ends_and_keeps_true_ones():
+    # a genuine double root stays singular after the re-tracks the option asks for
+    f = univariate([1, 0, -3, 2])
+    r = solve(f, seed=2, options=SolverOptions(expect_nonsingular=True))
+    sing = r.status == list(PathStatus).index(PathStatus.SINGULAR)
+    assert sing.sum() == 2 and (r.winding_number[sing] == 2).all()
+    assert r.retracked[sing].all() and not r.retracked[~sing].any()
+    assert np.allclose(r.solutions(), -2)
+    assert r.n_steps > solve(f, seed=2).n_steps       # the re-tracks are counted as work
+
+
 def test_determinism_under_seed():
     f = random_bilinear(np.random.default_rng(9))
     a, b = solve(f, seed=11), solve(f, seed=11)

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from homotopy import solve
+from homotopy import CONSERVATIVE, SolverOptions, solve
 from relori import coplanarity, quaternion as quat, solutions as sol
 from relori.fivepoint import (bq_system, five_point_system, solve_five_point,
                               solve_five_point_batch)
@@ -124,6 +124,18 @@ def test_modes_agree_with_default(mode):
             assert same_set(solution_set(a), solution_set(b))
             assert a.n_real == b.n_real and a.n_positive == b.n_positive
             assert (a.dual_index >= 0).all() and (b.dual_index >= 0).all()
+
+
+def test_close_roots_are_not_taken_for_a_double_one():
+    # a noise-free scene with two pairs of close simple roots (condition ~2e5): at the default
+    # (FAST) steps two paths can meet near the pair and the endgame call it a double root; the
+    # solver must re-track such "singular" ends and find the 20 roots of an independent check
+    rays = synthetic_scene(5, rng=np.random.SeedSequence(0, spawn_key=(1, 3043))).rays
+    a = solve_five_point(rays, seed=0)
+    b = solve_five_point(rays, seed=0, mode="linear_product", options=SolverOptions(tracker=CONSERVATIVE))
+    assert a.status == b.status == "ok" and a.n_singular == 0
+    assert same_set(solution_set(a), solution_set(b))
+    assert a.condition.max() > 1e4          # it is the ill-conditioned instance it is meant to be
 
 
 def test_batch_matches_single():
