@@ -64,7 +64,7 @@ five-point reference uses the 20-path linear-product mode).  Roots are
 compared as points of the working projective spaces
 (``homotopy.jumps.projective_distance`` < 1e-6).
 
-The search: stage 1 moves one knob at a time away from the current
+The search: stage 1 moves one knob at a time away from the pre-tuning
 ``DEFAULT`` (target_correction, max_correction, both together,
 max_contraction, growth, min_shrink/shrink, safety, predictor, initial_step,
 max_step) and evaluates six tight candidates for CONSERVATIVE and a
@@ -72,20 +72,20 @@ deliberately loose setting ``LOOSE``; stage 2 combines: with A the cheapest
 admissible stage-1 setting, A plus each knob's best step-saving value, alone
 and cumulatively, two tightened variants of A, and the FAST chain (each
 knob's best repair-safe value by pipeline cost, cumulatively); stage 3
-re-runs the current and the recommended presets (the recommended
+re-runs the pre-tuning and the recommended presets (the recommended
 CONSERVATIVE as the re-track setting) on fresh instances held out from the
 selection.
 
 The rule (``--bound`` is the stated small bound, default 0.01):
 
 * first-pass cost of a setting = geometric mean over the families of its
-  mean first-pass steps per path divided by the current DEFAULT's (same
+  mean first-pass steps per path divided by the pre-tuning DEFAULT's (same
   instances); pipeline cost = the same for the total pipeline steps with
   repair;
 * DEFAULT = the setting of least first-pass cost whose first-pass failure
   rate is at most ``--bound`` on every family and that after repair lacks no
   reference root and has no silent miss on any family (costs within 2% are
-  ties, won by the setting that changes fewer fields of the current DEFAULT,
+  ties, won by the setting that changes fewer fields of the pre-tuning DEFAULT,
   then by fewer path errors, then by the cost);
 * CONSERVATIVE = the setting of least first-pass cost among those uniformly
   tighter than the recommended DEFAULT (initial_step, max_step,
@@ -119,8 +119,10 @@ from pathlib import Path
 
 import numpy as np
 
-from homotopy import FAST as CURRENT_FAST
-from homotopy import (CONSERVATIVE, DEFAULT, EndgameOptions, PolynomialSystem, SolverOptions,
+from homotopy import CONSERVATIVE as SHIPPED_CONSERVATIVE
+from homotopy import DEFAULT as SHIPPED_DEFAULT
+from homotopy import FAST as SHIPPED_FAST
+from homotopy import (EndgameOptions, PolynomialSystem, SolverOptions,
                       StraightLineHomotopy, TrackCode, TrackerOptions, VariableGroup, homogenize,
                       linear_product_start_system, random_gamma, random_patches, solve,
                       total_degree_start_system, track_waypoints)
@@ -143,6 +145,15 @@ TIE = 0.02                            # cost ties for DEFAULT (2%)
 # seed streams: instances, solver seeds, reference seeds; +10 for the held-out instances of stage 3
 _INST, _SOLVE, _REF, _BOOT = range(4)
 _FRESH = 10
+
+#: The starting point of the search: the presets before this study.  The search moves one knob
+#: at a time away from DEFAULT and its rule compares every cost with DEFAULT's, so they are fixed
+#: here (not read from the library, which ships the recommended presets): a re-run on the tuned
+#: library measures the same settings and must repeat the same choice (checked in the report).
+DEFAULT = TrackerOptions(max_contraction=0.1, growth=3.0)
+CONSERVATIVE = TrackerOptions(initial_step=0.01, max_step=0.05, max_steps=20000, target_correction=1e-5,
+                              max_correction=1e-3, max_contraction=0.01, growth=1.5)
+CURRENT_FAST = TrackerOptions(target_correction=1e-2, max_correction=1e-1, max_contraction=0.25, growth=3.0)
 
 #: Tight settings of the reference solve (target 1e-5, max_correction 1e-3, max_contraction 0.01).
 REFERENCE = TrackerOptions(initial_step=0.01, max_step=0.05, max_steps=20000, target_correction=1e-5,
@@ -312,7 +323,7 @@ def _setting(key, group, tracker, retrack=None, label=None):
                 label=label or key)
 
 
-#: One knob at a time away from the current DEFAULT (values equal to DEFAULT's are skipped).
+#: One knob at a time away from the pre-tuning DEFAULT (values equal to DEFAULT's are skipped).
 KNOBS = {
     "target_correction": [3e-4, 1e-3, 3e-3, 1e-2, 3e-2, 1e-1],
     "max_correction": [3e-3, 5e-3, 1e-2, 2e-2, 5e-2, 0.1, 0.2, 0.5],
@@ -347,7 +358,7 @@ def _differs(base, knob, value):
 def conservative_candidates(base: TrackerOptions):
     """Tight settings for re-tracking suspected jumps (keys start with ``cons:``)."""
     return [
-        _setting("cons:current", "conservative", CONSERVATIVE, label="current CONSERVATIVE"),
+        _setting("cons:current", "conservative", CONSERVATIVE, label="pre-tuning CONSERVATIVE"),
         _setting("cons:1e-5,free", "conservative",
                  replace(base, max_steps=20000, target_correction=1e-5, max_correction=1e-3,
                          max_contraction=0.01),
@@ -372,13 +383,13 @@ def conservative_candidates(base: TrackerOptions):
 
 
 def stage1_settings(base: TrackerOptions = DEFAULT):
-    out = [_setting("DEFAULT", "baseline", base, label="current DEFAULT")]
+    out = [_setting("DEFAULT", "baseline", base, label="pre-tuning DEFAULT")]
     for knob, values in KNOBS.items():
         for v in values:
             if _differs(base, knob, v):
                 out.append(_setting(knob_key(knob, v), "knob:" + knob, apply(base, knob, v)))
     out += conservative_candidates(base)
-    out.append(_setting("FAST:current", "preset", CURRENT_FAST, label="current FAST"))
+    out.append(_setting("FAST:current", "preset", CURRENT_FAST, label="pre-tuning FAST"))
     out.append(_setting("LOOSE", "loose", LOOSE, label="LOOSE (target 0.1, max_corr 0.5, contr 0.9, growth 4)"))
     return out
 
@@ -393,7 +404,7 @@ def options_repr(t: TrackerOptions) -> str:
 
 def short_repr(t: TrackerOptions, base: TrackerOptions = DEFAULT) -> str:
     ch = changed_fields(t, base)
-    return ", ".join(f"{k}={_fmt(v)}" for k, v in ch.items()) or "(= current DEFAULT)"
+    return ", ".join(f"{k}={_fmt(v)}" for k, v in ch.items()) or "(= pre-tuning DEFAULT)"
 
 
 # --------------------------------------------------------------------------- root sets
@@ -948,7 +959,7 @@ def _sensitivity_table(S, settings, fams, bound):
                      f"{S[k][wf]['fp_fail']}/{S[k][wf]['n']} ({wf})" if S[k][wf]["fp_fail"] else "0",
                      str(_tot(S, k, fams, "path_err"))])
     return markdown_table(["bound", "family left out", "DEFAULT the rule picks", "first-pass cost, all families [95%]",
-                           "rays / scenes steps vs current", "worst first-pass failures (all families)",
+                           "rays / scenes steps vs pre-tuning", "worst first-pass failures (all families)",
                            "path errors (all families)"], rows)
 
 
@@ -1025,7 +1036,7 @@ def _settings_table(S, settings, fams, bound, rec):
                     + [f"{_tot(S, k, fams, 'path_err')}",
                        f"{S[k][wf]['fp_fail']}/{S[k][wf]['n']} ({wf})" if S[k][wf]["fp_fail"] else "0",
                        adm, _picks(rec, k)])
-    return markdown_table(["setting (changes from current DEFAULT)", "first-pass cost vs DEFAULT [95%]",
+    return markdown_table(["setting (changes from pre-tuning DEFAULT)", "first-pass cost vs DEFAULT [95%]",
                            "pipeline cost (with repair)"]
                           + [f"{f}: mean / p95 steps" for f in fams]
                           + ["path errors (all families)", "worst first-pass failures", "admissible", "pick"], rows)
@@ -1042,7 +1053,7 @@ def _failure_table(S, settings, fams):
     return markdown_table(["setting"] + [f"{f} (n={S['DEFAULT'][f]['n']})" for f in fams], rows)
 
 
-FAMILY_HEADER = ["setting", "family", "mean steps/path [95%]", "vs current DEFAULT [95%]", "p95 steps [95%]",
+FAMILY_HEADER = ["setting", "family", "mean steps/path [95%]", "vs pre-tuning DEFAULT [95%]", "p95 steps [95%]",
                  "rejected/path", "paths REACHED non-singular [95%]", "path errors / trusted paths [95%]",
                  "first-pass failures (instances) [95%]", "jumps detected (inst.)",
                  "lacking a root: re-track only / full repair", "silent: re-track only / full repair",
@@ -1076,7 +1087,7 @@ def _report(args, argv, st, machine, elapsed):
     rows = []
     if kd:
         g, gci = cost(S, kd, fams)
-        rows.append((f"DEFAULT (recommended): first-pass mean steps per path vs current DEFAULT, geometric mean "
+        rows.append((f"DEFAULT (recommended): first-pass mean steps per path vs pre-tuning DEFAULT, geometric mean "
                      f"over {len(fams)} families", "fewest among admissible", f"{g:.3f}x",
                      f"[{gci[0]:.3f}, {gci[1]:.3f}]", "measured"))
         wf = worst_fp(S, kd, fams)
@@ -1095,28 +1106,28 @@ def _report(args, argv, st, machine, elapsed):
         rows.append(("DEFAULT: an admissible setting", "exists", "none", "—", "not met"))
     wf = worst_fp(S, "DEFAULT", fams)
     c = fraction_cell(S["DEFAULT"][wf]["fp_fail"], S["DEFAULT"][wf]["n"])
-    rows.append((f"current DEFAULT: first-pass failure rate, worst family ({wf})", f"<= {bound:g}", c[0], c[1],
+    rows.append((f"pre-tuning DEFAULT: first-pass failure rate, worst family ({wf})", f"<= {bound:g}", c[0], c[1],
                  "met" if S["DEFAULT"][wf]["fp_fail"] <= bound * S["DEFAULT"][wf]["n"] else "not met"))
     c = fraction_cell(_tot(S, "DEFAULT", fams, "path_err"), trusted)
-    rows.append(("current DEFAULT: first-pass path errors, all families", "—", c[0], c[1], "measured"))
+    rows.append(("pre-tuning DEFAULT: first-pass path errors, all families", "—", c[0], c[1], "measured"))
     if kc:
         g, gci = cost(S, kc, fams)
         c = fraction_cell(_tot(S, kc, fams, "path_err"), trusted)
         rows.append(("CONSERVATIVE (recommended): first-pass path errors, all families "
                      f"({sum(hard.values())} hard paths: some setting erred on them)", "0", c[0], c[1],
                      _verdict_zero(_tot(S, kc, fams, "path_err"))))
-        rows.append(("CONSERVATIVE (recommended): first-pass mean steps per path vs current DEFAULT",
+        rows.append(("CONSERVATIVE (recommended): first-pass mean steps per path vs pre-tuning DEFAULT",
                      "least of the zero-error tighter settings", f"{g:.3f}x", f"[{gci[0]:.3f}, {gci[1]:.3f}]",
                      "measured"))
         g0, gci0 = cost(S, "cons:current", fams)
-        rows.append(("current CONSERVATIVE: first-pass mean steps per path vs current DEFAULT", "—", f"{g0:.3f}x",
+        rows.append(("pre-tuning CONSERVATIVE: first-pass mean steps per path vs pre-tuning DEFAULT", "—", f"{g0:.3f}x",
                      f"[{gci0[0]:.3f}, {gci0[1]:.3f}]", "measured"))
     if kf:
         g, gci = cost(S, kf, fams)
-        rows.append(("FAST (recommended): pipeline steps per path with repair vs current DEFAULT's "
+        rows.append(("FAST (recommended): pipeline steps per path with repair vs pre-tuning DEFAULT's "
                      "(geometric mean)", "fewest repair-safe", f"{pipe_cost(S, kf, fams):.3f}x",
                      "deterministic", "measured"))
-        rows.append(("FAST (recommended): first-pass mean steps per path vs current DEFAULT", "—", f"{g:.3f}x",
+        rows.append(("FAST (recommended): first-pass mean steps per path vs pre-tuning DEFAULT", "—", f"{g:.3f}x",
                      f"[{gci[0]:.3f}, {gci[1]:.3f}]", "measured"))
         wf = worst_fp(S, kf, fams)
         c = fraction_cell(S[kf][wf]["fp_fail"], S[kf][wf]["n"])
@@ -1144,20 +1155,26 @@ def _report(args, argv, st, machine, elapsed):
             m = _tot(V, key, fams, "miss_repair")
             sl = _tot(V, key, fams, "silent_repair") + _tot(V, key, fams, "silent_retrack")
             pe = _tot(V, key, fams, "path_err")
-            rows.append((f"held out: {lbl} (recommended) first-pass steps vs current DEFAULT; path errors; "
+            rows.append((f"held out: {lbl} (recommended) first-pass steps vs pre-tuning DEFAULT; path errors; "
                          "lacking / silent after repair", "as on the tuning instances",
                          f"{g:.3f}x; {pe} of {_tot(V, key, fams, 'trusted')}; {m} / {sl}",
                          f"[{gci[0]:.3f}, {gci[1]:.3f}]", "met" if m == 0 and sl == 0 else "not met"))
-        for lbl, key in (("current DEFAULT", "DEFAULT"), ("DEFAULT (recommended)", "new:DEFAULT")):
+        for lbl, key in (("pre-tuning DEFAULT", "DEFAULT"), ("DEFAULT (recommended)", "new:DEFAULT")):
             wf = worst_fp(V, key, fams)
             c = fraction_cell(V[key][wf]["fp_fail"], V[key][wf]["n"])
             rows.append((f"held out: {lbl} first-pass failure rate, worst family ({wf})", f"<= {bound:g}", c[0],
                          c[1], "met" if V[key][wf]["fp_fail"] <= bound * V[key][wf]["n"] else "not met"))
         pe0 = _tot(V, "DEFAULT", fams, "path_err")
-        rows.append(("held out: current DEFAULT path errors; lacking / silent after repair", "—",
+        rows.append(("held out: pre-tuning DEFAULT path errors; lacking / silent after repair", "—",
                      f"{pe0} of {_tot(V, 'DEFAULT', fams, 'trusted')}; {_tot(V, 'DEFAULT', fams, 'miss_repair')} / "
                      f"{_tot(V, 'DEFAULT', fams, 'silent_repair') + _tot(V, 'DEFAULT', fams, 'silent_retrack')}",
                      "—", "measured"))
+    trk = {s_["key"]: s_["tracker"] for s_ in settings}
+    shipped = {"DEFAULT": SHIPPED_DEFAULT, "CONSERVATIVE": SHIPPED_CONSERVATIVE, "FAST": SHIPPED_FAST}
+    differ = [n for n in shipped if rec.get(n) is None or trk[rec[n]] != shipped[n]]
+    rows.append(("the library's presets (`homotopy.DEFAULT`, `CONSERVATIVE`, `FAST`) are the recommended ones",
+                 "all three", "yes" if not differ else "no: " + ", ".join(differ) + " differ", "—",
+                 "met" if not differ else "not met"))
     table = markdown_table(["quantity", "claimed / target", "measured", "95% interval", "verdict"], rows)
 
     intro = [
@@ -1180,17 +1197,17 @@ def _report(args, argv, st, machine, elapsed):
         "instance reported complete (five-point `status == \"ok\"`; general systems: no failed / min-step / "
         "max-steps path and every detected jump repaired). *Pipeline cost*: all tracker steps of the pipeline "
         "with repair (first pass, endgame, re-tracks, fresh-gamma rounds; counted by a wrapper of "
-        "`track_waypoints`) per path, relative to the current DEFAULT's, geometric mean over the families. "
+        "`track_waypoints`) per path, relative to the pre-tuning DEFAULT's, geometric mean over the families. "
         f"The reference solve: `{short_repr(REFERENCE, TrackerOptions())}` with repair, an independent start "
         "system and gamma (five-point: the 20-path linear-product mode).",
         "",
         f"**The rule** (fixed before the run; `--bound` = {bound:g}): *first-pass cost* = geometric mean over "
-        "the families of the mean steps per path relative to the current DEFAULT on the same instances. "
+        "the families of the mean steps per path relative to the pre-tuning DEFAULT on the same instances. "
         "DEFAULT = the admissible setting of least first-pass cost, admissible meaning a first-pass failure "
         "rate <= the bound on every family, no instance lacking a reference root after the full repair and no "
         "silent miss (with or without the fresh-gamma rounds) on any family; costs within "
         f"{100 * TIE:.0f}% of the least count as ties, won by the setting changing fewer fields of the "
-        "current DEFAULT, then by fewer path errors, then by the cost. CONSERVATIVE = the setting of least "
+        "pre-tuning DEFAULT, then by fewer path errors, then by the cost. CONSERVATIVE = the setting of least "
         "first-pass cost among those uniformly tighter than "
         "the recommended DEFAULT (" + ", ".join(TIGHTER_FIELDS) + " each at most DEFAULT's) and at least "
         f"{args.margin:g} times its first-pass cost (a re-track must not repeat DEFAULT's steps), with zero path "
@@ -1211,8 +1228,8 @@ def _report(args, argv, st, machine, elapsed):
                                  if new[p] is not None and getattr(cur[p], f.name) != getattr(new[p], f.name)
                                  else _fmt(getattr(cur[p], f.name))
                                  for p in ("DEFAULT", "CONSERVATIVE", "FAST")])
-    ftable = markdown_table(["field", "DEFAULT (current → recommended)", "CONSERVATIVE (current → recommended)",
-                             "FAST (current → recommended)"], frows)
+    ftable = markdown_table(["field", "DEFAULT (pre-tuning → recommended)", "CONSERVATIVE (pre-tuning → recommended)",
+                             "FAST (pre-tuning → recommended)"], frows)
     picked = [f"- DEFAULT: `{kd}` ({lab.get(kd)})." if kd else "- DEFAULT: no admissible setting.",
               f"- CONSERVATIVE: `{kc}` ({lab.get(kc)})" + (
                   "" if rec["conservative_zero"] else " — no uniformly tighter setting had zero path errors on "
@@ -1221,13 +1238,13 @@ def _report(args, argv, st, machine, elapsed):
               f"- {len(rec['admissible'])} of {len(trk)} settings were admissible for DEFAULT, "
               f"{len(rec['safe'])} repair-safe."]
     frows2 = []
-    for key, label in (("DEFAULT", "current DEFAULT"), (kd, "DEFAULT (rec.)"), (kf, "FAST (rec.)"),
-                       (kc, "CONSERVATIVE (rec.)"), ("cons:current", "current CONSERVATIVE")):
+    for key, label in (("DEFAULT", "pre-tuning DEFAULT"), (kd, "DEFAULT (rec.)"), (kf, "FAST (rec.)"),
+                       (kc, "CONSERVATIVE (rec.)"), ("cons:current", "pre-tuning CONSERVATIVE")):
         if key and key in S:
             frows2 += _family_rows(S, key, fams, label)
     sections = ["## Results", table, "\n".join(intro), "## Recommended values", "\n".join(picked),
                 "\n".join(code), ftable,
-                "## The presets and the current defaults per family (tuning instances)",
+                "## The presets and the pre-tuning defaults per family (tuning instances)",
                 markdown_table(FAMILY_HEADER, frows2),
                 "Intervals: mean steps and ratios by a bootstrap over instances (paired: the same resamples for "
                 "every setting); the 95th percentile by order statistics over paths (paths treated as "
@@ -1240,14 +1257,14 @@ def _report(args, argv, st, machine, elapsed):
                  _sensitivity_table(S, settings, fams, bound)]
     if V is not None:
         vrows = []
-        for key, label in (("DEFAULT", "current DEFAULT"), ("new:DEFAULT", "DEFAULT (rec.)"),
+        for key, label in (("DEFAULT", "pre-tuning DEFAULT"), ("new:DEFAULT", "DEFAULT (rec.)"),
                            ("new:FAST", "FAST (rec.)"), ("new:CONSERVATIVE", "CONSERVATIVE (rec.)")):
             if key in V:
                 vrows += _family_rows(V, key, fams, label)
         sections += ["## Held-out check: fresh instances, the recommended CONSERVATIVE as the re-track setting",
                      "The presets were chosen on the tuning instances; here they run on fresh instances (other seed "
-                     "streams) with the recommended CONSERVATIVE as `retrack`, against the current DEFAULT with the "
-                     "current CONSERVATIVE, in the same run.", markdown_table(FAMILY_HEADER, vrows)]
+                     "streams) with the recommended CONSERVATIVE as `retrack`, against the pre-tuning DEFAULT with the "
+                     "pre-tuning CONSERVATIVE, in the same run.", markdown_table(FAMILY_HEADER, vrows)]
     s1 = [s for s in settings if not s["group"].startswith("stage2:")]
     s2 = [s for s in settings if s["group"].startswith("stage2:")]
     sections += ["## Stage 1: one knob at a time, CONSERVATIVE candidates, LOOSE",
@@ -1310,7 +1327,7 @@ def _notes(st):
             for tag in ("retrack", "repair"):
                 for i in S[key][f][f"miss_idx_{tag}"][:10]:
                     inc.append([key, f, tag, int(i)])
-    lines += ["", "Instances lacking a reference root after the pipeline, current and recommended presets (i is the "
+    lines += ["", "Instances lacking a reference root after the pipeline, pre-tuning and recommended presets (i is the "
               "index within the family: `family_system(family, seed, 0, i)` or `fivepoint_rays(family, seed, 0, i, "
               "i + 1)`; "
               "the solver seed is `solver_seed(seed, 1, family, i)`, for five-point chunks that of the chunk's first "
@@ -1325,7 +1342,7 @@ def observations(S, fams):
     keys = list(S)
     if "cyclic5" in fams:
         r = S["DEFAULT"]["cyclic5"]
-        obs.append(f"- cyclic-5 (total degree): with the current DEFAULT, {r['unclaimed_repair']}/{r['n']} instances "
+        obs.append(f"- cyclic-5 (total degree): with the pre-tuning DEFAULT, {r['unclaimed_repair']}/{r['n']} instances "
                    "are never reported complete by `homotopy.solve` (some of the 50 diverging paths end with "
                    "MIN_STEP_SIZE rather than at infinity), so every instance goes through the re-track and both "
                    f"fresh-gamma rounds: its pipeline takes {r['pipe_repair']:.0f} steps per path against "
@@ -1353,7 +1370,7 @@ def observations(S, fams):
     same = [k for k in keys if k.startswith("max_correction=")
             and all(np.isclose(S[k][f]["mean"], S["DEFAULT"][f]["mean"]) for f in fams if f != "scenes")]
     if same:
-        obs.append(f"- {', '.join(f'`{k}`' for k in same)}: the same steps as the current DEFAULT on every family "
+        obs.append(f"- {', '.join(f'`{k}`' for k in same)}: the same steps as the pre-tuning DEFAULT on every family "
                    "except possibly `scenes` — above its default the max_correction test rarely binds (the "
                    "contraction test rejects first).")
     return obs
@@ -1366,12 +1383,12 @@ def _plot(args, st):
     fig.subplots_adjust(wspace=0.32)
     named = {}
     for k, name in ((rec.get("DEFAULT"), "DEFAULT"), (rec.get("CONSERVATIVE"), "CONSERVATIVE"),
-                    (rec.get("FAST"), "FAST"), ("DEFAULT", "current DEFAULT"),
-                    ("cons:current", "current CONSERVATIVE"), ("FAST:current", "current FAST")):
+                    (rec.get("FAST"), "FAST"), ("DEFAULT", "pre-tuning DEFAULT"),
+                    ("cons:current", "pre-tuning CONSERVATIVE"), ("FAST:current", "pre-tuning FAST")):
         if k:
             named.setdefault(k, []).append(name)
-    offsets = {"DEFAULT": (6, 10), "CONSERVATIVE": (-90, 14), "FAST": (6, 10), "current DEFAULT": (-10, 22),
-               "current CONSERVATIVE": (-40, 12), "current FAST": (8, -12)}
+    offsets = {"DEFAULT": (6, 10), "CONSERVATIVE": (-90, 14), "FAST": (6, 10), "pre-tuning DEFAULT": (-10, 22),
+               "pre-tuning CONSERVATIVE": (-40, 12), "pre-tuning FAST": (8, -12)}
     for s in settings:
         k = s["key"]
         g, gci = cost(S, k, fams)
@@ -1400,7 +1417,7 @@ def _plot(args, st):
     a1.xaxis.set_minor_formatter(NullFormatter())
     a1.set_yscale("symlog", linthresh=1e-2)
     a1.set_ylim(-1e-3, 1.3)
-    a1.set_xlabel("first-pass steps per path vs current DEFAULT\n(geometric mean over families; 95% for the named)")
+    a1.set_xlabel("first-pass steps per path vs pre-tuning DEFAULT\n(geometric mean over families; 95% for the named)")
     a1.set_ylabel("first-pass failure rate, worst family (Wilson 95% for the named)")
     a1.set_title("steps against first-pass failures, every setting", fontsize=10)
     a1.legend(fontsize=7, loc="upper right")
@@ -1420,7 +1437,7 @@ def _plot(args, st):
     a2.set_ylim(-1e-5, 1.3)
     a2.set_xlabel("first-pass steps per path (mean)")
     a2.set_ylabel("fraction of trusted paths with a first-pass error")
-    a2.set_title("per family: x current DEFAULT, * DEFAULT, ^ FAST, □ CONSERVATIVE", fontsize=9)
+    a2.set_title("per family: x pre-tuning DEFAULT, * DEFAULT, ^ FAST, □ CONSERVATIVE", fontsize=9)
     a2.legend(fontsize=7, loc="upper right")
     return save_figure(fig, NAME, args.out)
 
