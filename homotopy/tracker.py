@@ -640,7 +640,7 @@ class PolynomialMap:
 _NO_MAP: dict = {}
 
 
-def endpoint_report(x, group_of, tol, observables=None, coefficients=None, image=None):
+def endpoint_report(x, group_of, tol, observables=None, coefficients=None, image=None, threads=None):
     """Canonical representatives, realness and observables of points of a product of projective spaces.
 
     Every group of every point (and of its image under the coordinate
@@ -662,6 +662,8 @@ def endpoint_report(x, group_of, tol, observables=None, coefficients=None, image
     coefficients : ndarray (N or 1, T), optional
         The map's coefficients (default its own).
     image : ndarray of int (n,), optional
+    threads : int, optional
+        Worker threads for many points (default: every core of the process).
 
     Returns
     -------
@@ -690,5 +692,5 @@ def endpoint_report(x, group_of, tol, observables=None, coefficients=None, image
     if tol.shape != (N, P2):
         tol = np.broadcast_to(tol, (N, P2))
     _core_ext.report(X, img, np.ascontiguousarray(group_of, dtype=np.int64), np.ascontiguousarray(tol), prog, c,
-                     z, realness, real, values)
+                     z, realness, real, values, 1 if N * P2 < 512 else _threads(threads))
     return z, realness, real.view(bool), values

@@ -938,12 +938,12 @@ def _classify(out, L, Rr, mode, seed, certify, digits, real_tol, p, symmetric):
     # [b r c] = (b.l') |r|^2 - (b.r)(r.l') and [b l' c] = (b.l')(r.l') - (b.r) |l'|^2
     # for the unit rays l' = R l and r; they are odd in b, so the better baseline sign is
     # the one with more positive distances (computed for every path; only real ones count)
-    breal = bv.real[..., None, :]
-    Lt, Rt = np.swapaxes(L, 1, 2)[:, None], np.swapaxes(Rr, 1, 2)[:, None]     # (N, 1, 3, 5)
-    lp = Rm.real @ Lt                                                # columns R l_a
-    bl = (breal @ lp)[..., 0, :]                                     # b . l'  (N, P, 5)
-    br = (breal @ Rt)[..., 0, :]                                     # b . r
-    rl = (lp * Rt).sum(axis=-2)                                      # r . l'
+    Rre, bre = Rm.real, bv.real
+    G = (Rre * bre[..., :, None]).sum(axis=-2)                       # R^T b, so that b . l' = G . l
+    bl = G @ np.swapaxes(L, 1, 2)                                    # b . l'  (N, P, 5)
+    br = bre @ np.swapaxes(Rr, 1, 2)                                 # b . r
+    W = (Rr[:, :, :, None] * L[:, :, None, :]).reshape(-1, 5, 9)     # r_a l_a^T, row-major
+    rl = Rre.reshape(N, P, 9) @ np.swapaxes(W, 1, 2)                 # r . l' = sum R_kl r_k l_l
     ab = np.concatenate([bl - br * rl, bl * rl - br], axis=-1)      # alpha, beta (up to |c|^2 > 0)
     balance = np.sign(ab).sum(axis=-1)                               # positive minus negative
     is_pos = is_real & (np.abs(balance) == 10)

@@ -401,7 +401,8 @@ void coincidences(const hc::Program& P, In<cplx> x, In<uint8_t> mask, In<double>
 // `observables` (an evaluation program, coefficients (N or 1, T)) is evaluated at the point
 // so chosen.  Outputs: z (N, P', n), realness (N, P'), is_real (N, P'), values (N, P', m).
 void report(In<cplx> x, In<int64_t> image, In<int64_t> group_of, In<double> tol, const hc::Program& obs,
-            In<cplx> obs_c, Buf<cplx> z, Buf<double> realness, Buf<uint8_t> is_real, Buf<cplx> values) {
+            In<cplx> obs_c, Buf<cplx> z, Buf<double> realness, Buf<uint8_t> is_real, Buf<cplx> values,
+            int threads) {
     require(x.ndim() == 3, "x must have shape (N, P, n)");
     const size_t N = x.shape(0), P = x.shape(1), n = x.shape(2);
     const bool images = image.size() > 0;
@@ -421,9 +422,13 @@ void report(In<cplx> x, In<int64_t> image, In<int64_t> group_of, In<double> tol,
     int G = 0;
     for (size_t j = 0; j < n; ++j) G = std::max<int>(G, static_cast<int>(gof[j]) + 1);
     nb::gil_scoped_release release;
+    // blocks of instances spread over the threads (every point's report depends on it alone)
+    const size_t block = std::max<size_t>(1, 256 / std::max<size_t>(1, P2));
+    const int n_blocks = static_cast<int>((N + block - 1) / block);
+    hc::parallel_for(n_blocks, threads, [&](int b, int) {
     std::vector<cx> v(n), mv(obs.n_basis), s2(G), scale(G);
     std::vector<double> h2(G), r2(G), i2(G);
-    for (size_t i = 0; i < N; ++i)
+    for (size_t i = b * block; i < std::min(N, (b + 1) * block); ++i)
         for (size_t p = 0; p < P2; ++p) {
             const cx* src = cptr(x) + (i * P + (p % P)) * n;
             for (size_t j = 0; j < n; ++j) v[j] = (images && p >= P) ? src[img[j]] : src[j];
@@ -475,6 +480,7 @@ void report(In<cplx> x, In<int64_t> image, In<int64_t> group_of, In<double> tol,
                 hc::eval_rows(obs, C.row(i), mv.data(), reinterpret_cast<cx*>(values.data()) + k * m);
             }
         }
+    });
 }
 
 // Orthonormal bases of the spans of V (N, k, m), rotated onto B0 (m, k); out (N, m, k),
@@ -546,7 +552,7 @@ NB_MODULE(HC_MODULE, m) {
     m.def("evaluate_values", &evaluate_values, "program"_a, "coefficients"_a, "x"_a, "out"_a);
     m.def("evaluate", &evaluate, "program"_a, "a"_a, "delta"_a, "x"_a, "t"_a, "patches"_a);
     m.def("report", &report, "x"_a, "image"_a, "group_of"_a, "tol"_a, "observables"_a, "coefficients"_a, "z"_a,
-          "realness"_a, "is_real"_a, "values"_a);
+          "realness"_a, "is_real"_a, "values"_a, "threads"_a);
     m.def("aligned_basis", &aligned_basis, "vectors"_a, "reference"_a, "out"_a, "ok"_a);
     m.def("coincidences", &coincidences, "program"_a, "points"_a, "mask"_a, "tol"_a, "labels"_a, "nearest"_a);
     m.attr("TRACKING") = static_cast<int>(hc::TRACKING);
