@@ -42,6 +42,7 @@ from .homotopy import StraightLineHomotopy, homogenize, random_gamma, random_pat
 from .jumps import duplicate_tolerance, find_jumps, projective_distance
 from .result import STATUS_CODES, PathStatus, SolveResult
 from .start import linear_product_start_system, normalize_to_patches, total_degree_start_system
+from .system import VariableGroup
 from .tracker import CONSERVATIVE, DEFAULT, TrackCode, TrackerOptions, refine, track_waypoints
 
 __all__ = ["SolverOptions", "solve", "solve_homotopy", "parameter_homotopy", "as_generator"]
@@ -470,6 +471,45 @@ def _bounds(degrees_bytes, shape, dims, total):
             ("multihomogeneous", multihomogeneous_bezout_number(D, dims)))
 
 
+_START_SYSTEMS = ("multihomogeneous", "total_degree")
+
+
+def _check_system(system):
+    """ValueError for equations that are no condition (0 = 0) or inconsistent (1 = 0), and for a
+    system that is not square, saying when its equations are homogeneous in an affine group."""
+    live = (system.term_coefficients != 0) | (system.term_parameter_coefficients != 0).any(axis=1)
+    m = system.n_equations
+    has_terms = np.bincount(system.term_equation[live], minlength=m) > 0
+    varies = np.bincount(system.term_equation[live & system.term_exponents.any(axis=1)], minlength=m) > 0
+    if not has_terms.all():
+        k = int(np.argmin(has_terms))
+        raise ValueError(f"system: equation {k} is identically zero (every coefficient is 0): "
+                         f"it puts no condition on the variables")
+    if not varies.all():
+        k = int(np.argmin(varies))
+        raise ValueError(f"system: equation {k} is a nonzero constant (no term depends on the "
+                         f"variables): the system is inconsistent")
+    if system.is_square:
+        return
+    msg = (f"system must be square: {m} equations for a solution space of dimension "
+           f"{sum(g.dimension for g in system.groups)}")
+    for j, g in enumerate(system.groups):
+        if g.projective or len(g.indices) < 2:
+            continue
+        trial = list(system.groups)
+        trial[j] = VariableGroup(g.indices, True)
+        try:
+            system.with_groups(trial)          # raises unless every equation is homogeneous in g
+        except ValueError:
+            continue
+        names = ", ".join(system.variables[i] for i in g.indices)
+        msg += (f"; the equations are homogeneous in the variables ({names}) of an affine group, "
+                f"so their solutions are lines through 0: declare those variables a projective "
+                f"group, VariableGroup({g.indices}, projective=True), to count them up to scale")
+        break
+    raise ValueError(msg)
+
+
 def solve(system, *, start_system: str = "multihomogeneous", seed=None,
           options: SolverOptions = SolverOptions(), certify: bool = False) -> SolveResult:
     """All isolated solutions of a square polynomial system.
@@ -492,6 +532,15 @@ def solve(system, *, start_system: str = "multihomogeneous", seed=None,
     -------
     SolveResult
 
+    Raises
+    ------
+    ValueError
+        For an unknown ``start_system``, a system with parameters, an
+        equation that is identically zero or a nonzero constant, and a
+        system that is not square (saying so when its equations are
+        homogeneous in an affine group, which must then be a projective
+        :class:`~homotopy.system.VariableGroup`).
+
     Examples
     --------
     >>> import numpy as np
@@ -504,8 +553,11 @@ def solve(system, *, start_system: str = "multihomogeneous", seed=None,
     array([2.])
     """
     t_start = time.perf_counter()
+    if start_system not in _START_SYSTEMS:
+        raise ValueError(f"start_system must be 'multihomogeneous' or 'total_degree', got {start_system!r}")
     if system.n_parameters:
         raise ValueError("system: has parameters; use parameter_homotopy or fix them")
+    _check_system(system)
     rng = as_generator(seed)
     ws = homogenize(system, start_system, rng)
     n = ws.n
@@ -561,6 +613,7 @@ def parameter_homotopy(system, start_parameters, start_solutions, target_paramet
     -------
     SolveResult or list of SolveResult (one per row of ``target_parameters``)
     """
+    _check_system(system)
     rng = as_generator(seed)
     ws = homogenize(system, "multihomogeneous", rng)
     p1 = np.asarray(target_parameters, dtype=np.complex128)

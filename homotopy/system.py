@@ -98,7 +98,7 @@ class PolynomialSystem:
                 f"got {len(exponents)} and {len(coefficients)}")
         if len(exponents) == 0:
             raise ValueError("exponents: a system needs at least one equation")
-        exps = [np.atleast_2d(np.asarray(e, dtype=np.int64)) for e in exponents]
+        exps = [np.atleast_2d(_integer_exponents(e, k)) for k, e in enumerate(exponents)]
         n = exps[0].shape[1]
         for k, e in enumerate(exps):
             if e.ndim != 2 or e.shape[1] != n:
@@ -360,6 +360,21 @@ class PolynomialSystem:
         return (f"PolynomialSystem({self.n_equations} equations, {self.n_variables} variables "
                 f"[{g}], {len(self.term_coefficients)} terms, degrees {self.degrees.tolist()}"
                 + (f", {self.n_parameters} parameters" if self.n_parameters else "") + ")")
+
+
+def _integer_exponents(e, k) -> np.ndarray:
+    """Exponents of equation ``k`` as int64, refusing values that are not integers (2.5)."""
+    a = np.asarray(e)
+    if a.dtype.kind in "iub":
+        return a.astype(np.int64, copy=False)
+    bad = None
+    if a.dtype.kind == "f":
+        wrong = ~np.isfinite(a) | (a != np.round(a))
+        if not wrong.any():
+            return a.astype(np.int64)
+        bad = float(a[wrong].flat[0])
+    what = f"the value {bad!r}" if bad is not None else f"dtype {a.dtype}"
+    raise ValueError(f"exponents[{k}] must hold integers, got {what}")
 
 
 def _apply(V, K):
