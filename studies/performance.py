@@ -61,7 +61,10 @@ Usage::
 
 from __future__ import annotations
 
+import os
+import subprocess
 import sys
+import tempfile
 import time
 
 import numpy as np
@@ -86,6 +89,7 @@ BASE = DEFAULT_MODE           # the key of our default mode with the default thr
 TARGET_MEDIAN = 0.5e-3        # s, one instance, default mode, on 2 cores
 TARGET_P90 = 0.8e-3           # s
 TARGET_POSELIB_RATIO = 40.0   # ours default / PoseLib essential_matrix_5pt, paired
+TARGET_FRESH = 0.3            # s, a new interpreter: import relori + the first solve
 AGREE_THREADS = 1             # compiled-tracker threads in the agreement workers
 TRUTH_TOL = 1e-6
 KINDS = {"scene": "scenes", "random": "random rays"}
@@ -430,6 +434,40 @@ def part_batch(seed, B, quiet):
     return out
 
 
+_FRESH_CODE = """
+import time
+t0 = time.perf_counter()
+import relori
+scene = relori.synthetic_scene(5, rng={seed})
+res = relori.solve_five_point(scene.rays)
+t1 = time.perf_counter()
+print(t1 - t0, res.status)
+"""
+
+
+def part_fresh(seed, n, quiet):
+    """``import relori`` plus the first solve in ``n`` new interpreters, timed inside each.
+
+    Python caches compiled bytecode: the first process compiles every module, the later ones
+    read the cache, as on a user's machine after the first run.  The cache goes to a temporary
+    directory (``PYTHONPYCACHEPREFIX``), so the measurement does not depend on whether the
+    calling environment writes bytecode (``PYTHONDONTWRITEBYTECODE``) and leaves no files behind.
+    """
+    times, statuses = [], []
+    with tempfile.TemporaryDirectory() as cache:
+        env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+        env["PYTHONPYCACHEPREFIX"] = cache
+        for i in range(n + 1):
+            if not quiet:
+                print(f"[fresh] process {i + 1}/{n + 1}", file=sys.stderr, flush=True)
+            out = subprocess.run([sys.executable, "-c", _FRESH_CODE.format(seed=seed + i)], env=env,
+                                 capture_output=True, text=True, check=True).stdout.split()
+            times.append(float(out[0]))
+            statuses.append(out[1])
+    return dict(first=times[0], times=np.array(times[1:]), ok=sum(s == "ok" for s in statuses),
+                n=len(statuses))
+
+
 # --------------------------------------------------------------------------- report
 def _t(s):
     if not np.isfinite(s):
@@ -455,7 +493,7 @@ def paired(a, b):
     return median_ci(np.asarray(a) / np.asarray(b))
 
 
-def _report(args, argv, avail, single, batch, agree, machine, elapsed):
+def _report(args, argv, avail, single, batch, agree, machine, elapsed, fresh=None):
     meth = methods(avail)
     label = {k: lab for k, lab, _ in meth}
     T = single["times"]
@@ -479,6 +517,13 @@ def _report(args, argv, avail, single, batch, agree, machine, elapsed):
     rows.append((f"ours, default mode, default threads: the first of the {single['reps_ours']} calls on each "
                  "instance alone (made right after the other methods' calls: colder caches)", "—",
                  _t(med), f"[{_t(lo)}, {_t(hi)}]", "measured"))
+    if fresh is not None:
+        med, (lo, hi) = median_ci(fresh["times"])
+        rows.append((f"a fresh process: `import relori` plus the first solve (median of {len(fresh['times'])} "
+                     f"processes with the bytecode cache; {fresh['ok']}/{fresh['n']} ok)",
+                     f"<= {_t(TARGET_FRESH)}", _t(med), f"[{_t(lo)}, {_t(hi)}]", _verdict_ci(lo, hi, TARGET_FRESH)))
+        rows.append(("the same, the very first process (every module compiled to bytecode)", "—",
+                     _t(fresh["first"]), "—", "measured"))
     if "pl_essential" in T:
         for key, where in ((BASE, "default threads"), (BASE + "_t1", "threads=1")):
             r, (rlo, rhi) = paired(T[key], T["pl_essential"])
@@ -726,11 +771,16 @@ def main(argv=None) -> dict:
     p.add_argument("--agree-tol", type=float, default=1e-6,
                    help="relative Frobenius distance at which two essential matrices match (default 1e-6)")
     p.add_argument("--chunk", type=int, default=250, help="instances per agreement task (default 250)")
+    p.add_argument("--fresh", type=int, default=10,
+                   help="new interpreters timed for import + first solve, after one that fills the "
+                        "bytecode cache (default 10; 0 skips)")
     argv = list(sys.argv[1:] if argv is None else argv)
     args = p.parse_args(argv)
     for name in ("n_single", "batch", "reps", "reps_ours", "chunk"):
         if getattr(args, name) < 1:
             p.error(f"--{name.replace('_', '-')} must be >= 1")
+    if args.fresh < 0:
+        p.error("--fresh must be >= 0")
     t0 = time.perf_counter()
     machine = machine_description()
     avail = peers()
@@ -741,8 +791,9 @@ def main(argv=None) -> dict:
              for kind in ("scene", "random")}
     single = part_single(args.seed, args.n_single, args.reps, args.perturb, avail, args.quiet, args.reps_ours)
     batch = part_batch(args.seed, args.batch, args.quiet)
+    fresh = part_fresh(args.seed, args.fresh, args.quiet) if args.fresh else None
     elapsed = time.perf_counter() - t0
-    md = _report(args, argv, avail, single, batch, agree, machine, elapsed)
+    md = _report(args, argv, avail, single, batch, agree, machine, elapsed, fresh)
     png = None if args.no_plot else _plot(args, avail, single, batch, agree)
     T = single["times"]
     return dict(markdown=md, figure=png, peers=sorted(avail), methods=[m[0] for m in methods(avail)],
@@ -754,6 +805,7 @@ def main(argv=None) -> dict:
                 agreement={kind: {k: {f: v[f] for f in ("n_theirs", "n_ours", "theirs_in_ours",
                                                          "ours_in_theirs", "same", "truth")}
                                   for k, v in agree[kind]["peers"].items()} for kind in agree},
+                fresh_median=float(np.median(fresh["times"])) if fresh is not None else None,
                 ours_truth=agree["scene"]["ours_truth"], n_agree=agree["scene"]["n"],
                 poselib_ratio=(float(np.median(T[BASE] / T["pl_essential"])) if "pl_essential" in T else None),
                 missed={kind: {k: v["unmatched_accurate"] for k, v in agree[kind]["peers"].items()}

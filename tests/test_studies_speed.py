@@ -53,8 +53,8 @@ def test_path_jumping_helpers():
 
 
 def test_performance_smoke(tmp_path):
-    r = performance.main(["--n", "3", "--chunk", "3", "--n-single", "2", "--batch", "2", "--reps", "1"]
-                         + _common_args(tmp_path))
+    r = performance.main(["--n", "3", "--chunk", "3", "--n-single", "2", "--batch", "2", "--reps", "1",
+                          "--fresh", "1"] + _common_args(tmp_path))
     md = (tmp_path / "performance.md").read_text()
     assert HEADER in md and "## Agreement of the real essential matrices" in md
     assert r["ours_truth"] == r["n_agree"] == 3
@@ -65,6 +65,7 @@ def test_performance_smoke(tmp_path):
     assert all(0 < v < 10 for v in r["single_median"].values())
     assert all(r["single_median"][k] <= r["single_p90"][k] for k in r["single_median"])
     assert "<= 500.0 µs on 2 cores" in md and "<= 800.0 µs on 2 cores" in md
+    assert 0 < r["fresh_median"] < 60 and "a fresh process: `import relori` plus the first solve" in md
     assert all(v == 0 for kind in r["missed"].values() for v in kind.values())
     if "opencv" in r["peers"]:
         a = r["agreement"]["scene"]["cv_ransac"]
