@@ -1,7 +1,8 @@
 """homotopy: a problem-agnostic numerical algebraic geometry engine.
 
 Polynomial homotopy continuation for square systems with variable groups:
-sparse batched systems, Bezout root bounds, total-degree and linear-product
+sparse batched systems (written as arrays, or as text with
+:func:`parse_system`), Bezout root bounds, total-degree and linear-product
 (m-homogeneous) start systems, the gamma-trick straight-line homotopy and
 parameter homotopies, a compiled path tracker (C++17, in ``_core/``: the
 whole life of a path without the GIL, paths in lockstep and over threads;
@@ -16,9 +17,13 @@ Examples
 ...                      [[1, 1, -4], [1, -1, -1]])   # x^2 + y^2 = 4, x - y = 1
 >>> solve(f, seed=1).n_success
 2
+>>> g = parse_system("x^2 + y^2 = 4; x - y = 1", "x, y")   # the same system as text
+>>> solve(g, seed=1).n_success
+2
 """
 
 from .system import PolynomialSystem, VariableGroup
+from .parse import parse_system
 from .bezout import (best_grouping, multihomogeneous_bezout_number,
                      total_degree_bezout_number)
 from .start import StartSystem, linear_product_start_system, total_degree_start_system
@@ -30,7 +35,7 @@ from .result import PathResult, PathStatus, SolveResult
 from .solve import SolverOptions, parameter_homotopy, solve, solve_homotopy, system_bounds
 
 __all__ = [
-    "PolynomialSystem", "VariableGroup",
+    "PolynomialSystem", "VariableGroup", "parse_system",
     "total_degree_bezout_number", "multihomogeneous_bezout_number", "best_grouping",
     "StartSystem", "linear_product_start_system", "total_degree_start_system",
     "StraightLineHomotopy", "WorkingSystem", "homogenize", "random_patches", "random_gamma",

@@ -74,6 +74,11 @@ class PolynomialSystem:
     parameters : sequence of str, optional
         Parameter names; default ``p0, p1, ...``.
 
+    See Also
+    --------
+    homotopy.parse.parse_system : the same system from equations written as
+        text (``"x^2 + y^2 = 1"``) or as sympy expressions.
+
     Examples
     --------
     The circle and a line, ``x^2 + y^2 - 1 = 0``, ``x - y = 0``:
