@@ -224,6 +224,11 @@ def _e(x):
     return "—" if x is None or not np.isfinite(x) else f"{x:.2e}"
 
 
+def _sec(t):
+    """A duration in s or ms."""
+    return f"{t:.2f} s" if t >= 1 else f"{1e3 * t:.0f} ms"
+
+
 def _deg(x):
     return "—" if x is None or not np.isfinite(x) else f"{np.degrees(x):.4f}°"
 
@@ -327,8 +332,8 @@ def _report(args, argv, fp, sizes, feat, pair, machine, elapsed):
     summary.append(("2: robust: same seed, same result (q, inliers, subsets)", "yes",
                     "yes" if feat["same"] else "no", "—", "met" if feat["same"] else "not met"))
     times = [r["time"] for r in main]
-    summary.append(("2: robust: time per estimate (median over seeds)", "—",
-                    f"{np.median(times):.1f} s", "—", "measured"))
+    summary.append(("2: robust: time per estimate (median over seeds)", "<= 0.5 s (issue 11)",
+                    _sec(float(np.median(times))), "—", "met" if np.median(times) <= 0.5 else "not met"))
     table = markdown_table(["quantity", "claimed / target", "measured", "95% interval", "verdict"], summary)
 
     # ---- 1a details
@@ -410,8 +415,8 @@ def _report(args, argv, fp, sizes, feat, pair, machine, elapsed):
                    "yes" if rep.converged else f"no ({rep.reestimations})",
                    _deg(ro), _deg(bo), f"{res.variance_factor:.3f}", _chi(res),
                    f"{cl['off'][1] - cl['off'][0]}/{cl['off'][1]}", f"{cl['correct'][0]}/{cl['correct'][1]}",
-                   f"{cl['onwrong'][0]}/{cl['onwrong'][1]}", f"{r['time']:.1f} s "
-                   f"({res.timings['five_point']:.1f} s five-point)"))
+                   f"{cl['onwrong'][0]}/{cl['onwrong'][1]}", f"{_sec(r['time'])} "
+                   f"({_sec(res.timings['five_point'])} five-point)"))
     for label, (res, dt) in (("least squares on the correct matches only (reference)", feat["ref_ok"]),
                              ("least squares on all matches, not robust", feat["ref_all"])):
         ro, bo = _errors(res, pair) if res.success else (np.nan, np.nan)
@@ -488,9 +493,9 @@ def _report(args, argv, fp, sizes, feat, pair, machine, elapsed):
            if sens.success else f"failed: {sens.message}.")
         + " Confidence 0.99, batches of 16 subsets, the five-point solver's default mode "
         "(parameter: 10 paths per subset).",
-        "- **Time.** The robust estimate's time is almost all five-point solving (column "
-        "'time'); 1a solved "
-        f"{n1} subsets in {fp['solve']:.1f} s of solver time ({n1 / max(fp['solve'], 1e-9):.1f} "
+        f"- **Time.** Of the first seed's robust estimate ({_sec(main[0]['time'])}), five-point solving "
+        f"took {_sec(main[0]['res'].timings['five_point'])} (column 'time'); 1a solved "
+        f"{n1} subsets in {_sec(fp['solve'])} of solver time ({n1 / max(fp['solve'], 1e-9):.0f} "
         f"subsets/s, mode {fp['mode']}, chunks of {args.chunk}). The machine is shared (load "
         "averages above), so times are upper bounds.",
     ]
