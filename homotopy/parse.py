@@ -412,15 +412,6 @@ class _Parser:
         self.pos += 1
         return t
 
-    def known(self) -> str:
-        s = f"variables: {', '.join(self.var_names)}"
-        if self.par_names:
-            s += f"; parameters: {', '.join(self.par_names)}"
-        unit = [u for u in _IMAGINARY if u not in self.index]
-        if unit:
-            s += f"; imaginary unit: {' or '.join(unit)}"
-        return s
-
     # ---- grammar
     def equation(self) -> dict:
         try:
@@ -438,16 +429,18 @@ class _Parser:
                 self.fail(col, f"unexpected {_describe(self.tok)}")
         except _Error as e:
             self.fail(e.column, e.message)
+        except RecursionError:
+            self.fail(None, "the expression is nested too deeply")
         return _exact_terms(lhs, self.width)
 
-    def expr(self) -> dict:
+    def expr(self) -> _Exact:
         out = self.term()
         while self.tok[1] in ("+", "-"):
             sign = 1 if self.advance()[1] == "+" else -1
             out = _add(out, self.term(), sign)
         return out
 
-    def term(self) -> dict:
+    def term(self) -> _Exact:
         out = self.unary()
         while True:
             if self.tok[1] == "*":
@@ -472,14 +465,14 @@ class _Parser:
                                    f"products with '*' (2*x, not 2x)")
         return out
 
-    def unary(self) -> dict:
+    def unary(self) -> _Exact:
         if self.tok[1] in ("+", "-"):
             sign = 1 if self.advance()[1] == "+" else -1
             u = self.unary()
             return u if sign == 1 else _add(_Exact({}), u, -1)
         return self.power()
 
-    def power(self) -> dict:
+    def power(self) -> _Exact:
         base = self.atom()
         if self.tok[1] in ("^", "**"):
             self.advance()
@@ -501,7 +494,7 @@ class _Parser:
             self.fail(col, f"exponent {re_} is too large (at most {_MAX_EXPONENT})")
         return int(re_)
 
-    def atom(self) -> dict:
+    def atom(self) -> _Exact:
         kind, text, col = self.tok
         if kind == "number":
             self.advance()
@@ -512,7 +505,8 @@ class _Parser:
                 return _variable(self.index[text])
             if text in _IMAGINARY:
                 return _const(0, 1)
-            self.fail(col, f"unknown name {text!r} ({self.known()})")
+            unit = [u for u in _IMAGINARY if u not in self.index]
+            self.fail(col, f"unknown name {text!r} ({_known(self.var_names, self.par_names, unit)})")
         if text == "(":
             self.advance()
             inner = self.expr()
@@ -529,6 +523,16 @@ class _Parser:
         used = sorted({j for e in p.terms for j, v in enumerate(_unpack(e, self.width)) if v})
         names = (self.var_names + self.par_names)
         return ", ".join(names[j] for j in used)
+
+
+def _known(var_names, par_names, unit) -> str:
+    """The names an equation may use, for an error message."""
+    s = f"variables: {', '.join(var_names)}"
+    if par_names:
+        s += f"; parameters: {', '.join(par_names)}"
+    if unit:
+        s += f"; imaginary unit: {' or '.join(unit)}"
+    return s
 
 
 def _tokenize(text, k) -> list:
@@ -591,11 +595,10 @@ def _prefix(k, item) -> str:
 # ----------------------------------------------------------------------------- sympy route
 def _from_sympy(item, k, index, var_names, par_names) -> dict:
     """The exact polynomial of a sympy expression, in the text route's representation."""
-    try:
-        import sympy
-    except ImportError:
-        raise ValueError(f"equations[{k}] is a {type(item).__name__}, not a string; sympy "
-                         f"(needed for expression objects) is not installed") from None
+    if not type(item).__module__.startswith("sympy"):
+        raise ValueError(f"equations[{k}] must be a string or a sympy expression, "
+                         f"got {type(item).__name__}")
+    import sympy
     if isinstance(item, sympy.Equality):
         expr = item.lhs - item.rhs
     elif isinstance(item, sympy.Poly):
@@ -608,10 +611,8 @@ def _from_sympy(item, k, index, var_names, par_names) -> dict:
     free = expr.free_symbols
     unknown = sorted(str(s) for s in free if str(s) not in index)
     if unknown:
-        known = f"variables: {', '.join(var_names)}"
-        if par_names:
-            known += f"; parameters: {', '.join(par_names)}"
-        raise ValueError(f"equations[{k}]: unknown name {unknown[0]!r} ({known})")
+        raise ValueError(f"equations[{k}]: unknown name {unknown[0]!r} "
+                         f"({_known(var_names, par_names, ())})")
     gens = [sympy.Symbol(name) for name in index]        # matched by name, assumptions dropped
     expr = expr.xreplace({s: gens[index[str(s)]] for s in free})
     try:
