@@ -148,9 +148,12 @@ def _nonsingular(res, cond, step, opts):
             & (step <= np.maximum(1e-11, 64 * _EPS * cond)))
 
 
-def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None, image=None):
+def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None, image=None, spread=None):
     """Track, end and classify; returns a dict of (N, P) arrays (and ``clean``: every instance
-    ended at distinct non-singular roots, images under ``image`` included)."""
+    ended at distinct non-singular roots, images under ``image`` included).  ``spread``: a
+    :class:`~homotopy.distributed.PathBlocks` that does the tracking and endgames instead."""
+    tw = track_waypoints if spread is None else spread.track_waypoints
+    ew = _endgame_where_needed if spread is None else spread.endgame
     N, P, n = X0.shape
     te = endgame.start_radius
     th = opts.threads
@@ -158,7 +161,7 @@ def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None, ima
     # rare singular endpoints: track straight to 0 and re-track those paths to t_e.  With
     # affine groups keep the point at t_e of every path (the valuation test needs it too).
     checkpoint = infinity is not None
-    st = track_waypoints(h, X0, _waypoints(te) if checkpoint else _STRAIGHT, tracker, active=active,
+    st = tw(h, X0, _waypoints(te) if checkpoint else _STRAIGHT, tracker, active=active,
                          refine_iterations=opts.refine_iterations, quality=quality,
                          keep_waypoints=checkpoint, threads=th,
                          verdict=(opts.residual_tol, opts.singular_condition, opts.duplicate_tol),
@@ -181,7 +184,7 @@ def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None, ima
         x_te = st.x_waypoints[:, :, 1]
     else:
         redo = active & ~good
-        s1 = track_waypoints(h, X0, [1.0, te], tracker, active=redo, threads=th)
+        s1 = tw(h, X0, [1.0, te], tracker, active=redo, threads=th)
         steps = steps + s1.accepted + s1.rejected
         reached1 = redo & (s1.code == TrackCode.REACHED) | (reached1 & good)
         x_te = s1.x
@@ -191,7 +194,7 @@ def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None, ima
     # endgame for the rest that made it to t_e
     eg = reached1 & ~good
     if eg.any():
-        E = _endgame_where_needed(h, x_te, eg, endgame, tracker, th)
+        E = ew(h, x_te, eg, endgame, tracker, th)
         steps = steps + E.steps
         ok_e = eg & E.converged
         xe, rese, conde, _ = refine(h, E.x, 0.0, iterations=0, mask=ok_e, quality=quality, threads=th)
@@ -316,7 +319,7 @@ def _jumps(out, groups, options, symmetry):
 
 
 def solve_homotopy(h: StraightLineHomotopy, X0, *, options: SolverOptions = SolverOptions(),
-                   rng=None, infinity=None, symmetry=None, quality=None):
+                   rng=None, infinity=None, symmetry=None, quality=None, client=None):
     """Run the pipeline on a prepared homotopy over instances x paths.
 
     Parameters
@@ -342,6 +345,10 @@ def solve_homotopy(h: StraightLineHomotopy, X0, *, options: SolverOptions = Solv
         Coefficients (in the homotopy's term order) of the equations on which
         residuals and condition numbers are reported and judged, when they
         differ from the target's (the same roots in other equations).
+    client : distributed.Client or homotopy.distributed.PathBlocks, optional
+        Track the paths (every pass) and run the endgames on a Dask cluster,
+        in blocks of paths; the result is the same (see
+        :mod:`homotopy.distributed`).
 
     Returns
     -------
@@ -367,7 +374,11 @@ def solve_homotopy(h: StraightLineHomotopy, X0, *, options: SolverOptions = Solv
     if symmetry is not None and not callable(symmetry):
         image = np.asarray(symmetry, dtype=np.int64)
         symmetry = (lambda X, perm=image: X[..., perm])
-    out = _pipeline(h, X0, None, options.tracker, options.endgame, options, infinity, Q, image)
+    spread = None
+    if client is not None:
+        from .distributed import PathBlocks
+        spread = PathBlocks.of(client)
+    out = _pipeline(h, X0, None, options.tracker, options.endgame, options, infinity, Q, image, spread)
     out["retracked"] = np.zeros((N, P), dtype=bool)
     out["start"] = X0
     work = out.pop("steps").sum(axis=1)
@@ -398,7 +409,7 @@ def solve_homotopy(h: StraightLineHomotopy, X0, *, options: SolverOptions = Solv
     if redo.any():
         inst = np.nonzero(redo.any(axis=1))[0]
         sub = _pipeline(h.select(inst), X0[inst], redo[inst], options.retrack, options.endgame,
-                        options, infinity, pick(inst))
+                        options, infinity, pick(inst), spread=spread)
         work[inst] += sub.pop("steps").sum(axis=1)
         sub.pop("clean")
         _merge(out, sub, redo[inst], inst)
@@ -414,7 +425,8 @@ def solve_homotopy(h: StraightLineHomotopy, X0, *, options: SolverOptions = Solv
         inst = np.nonzero(bad.any(axis=1))[0]
         hs = h.select(inst).with_gamma(np.array([random_gamma(rng) for _ in inst]))
         allp = np.ones((len(inst), P), dtype=bool)
-        sub = _pipeline(hs, X0[inst], allp, options.retrack, options.endgame, options, infinity, pick(inst))
+        sub = _pipeline(hs, X0[inst], allp, options.retrack, options.endgame, options, infinity, pick(inst),
+                        spread=spread)
         work[inst] += sub.pop("steps").sum(axis=1)
         sub.pop("clean")
         _absorb_into_singular(sub, groups, options.duplicate_tol)
@@ -511,7 +523,7 @@ def _check_system(system):
 
 
 def solve(system, *, start_system: str = "multihomogeneous", seed=None,
-          options: SolverOptions = SolverOptions(), certify: bool = False) -> SolveResult:
+          options: SolverOptions = SolverOptions(), certify: bool = False, client=None) -> SolveResult:
     """All isolated solutions of a square polynomial system.
 
     Parameters
@@ -527,6 +539,12 @@ def solve(system, *, start_system: str = "multihomogeneous", seed=None,
     options : SolverOptions
     certify : bool
         Run Smale alpha-test certification on the non-singular solutions.
+    client : distributed.Client or homotopy.distributed.PathBlocks, optional
+        Spread the paths over a Dask cluster in blocks (tracking and
+        endgames; the start system, patches and gammas are drawn here from
+        ``seed``): the same result, status for status and endpoint for
+        endpoint, as without it (:mod:`homotopy.distributed`; needs the extra
+        ``relori[distributed]``).
 
     Returns
     -------
@@ -575,7 +593,7 @@ def solve(system, *, start_system: str = "multihomogeneous", seed=None,
     if not np.isfinite(X0).all():
         raise RuntimeError("internal error: start roots are not finite")
     t_setup = time.perf_counter()
-    out = solve_homotopy(h, X0[None], options=options, rng=rng, infinity=ws.infinity_measure)
+    out = solve_homotopy(h, X0[None], options=options, rng=rng, infinity=ws.infinity_measure, client=client)
     t_track = time.perf_counter()
     bounds = system_bounds(system)
     cert = None
@@ -592,7 +610,7 @@ def solve(system, *, start_system: str = "multihomogeneous", seed=None,
 
 
 def parameter_homotopy(system, start_parameters, start_solutions, target_parameters, *,
-                       seed=None, options: SolverOptions = SolverOptions()):
+                       seed=None, options: SolverOptions = SolverOptions(), client=None):
     """Coefficient-parameter continuation from solved instances to new ones.
 
     Parameters
@@ -608,6 +626,8 @@ def parameter_homotopy(system, start_parameters, start_solutions, target_paramet
     seed : int, Generator or None
         Patches and gamma.
     options : SolverOptions
+    client : distributed.Client or homotopy.distributed.PathBlocks, optional
+        Spread the paths over a Dask cluster in blocks, as in :func:`solve`.
 
     Returns
     -------
@@ -629,7 +649,7 @@ def parameter_homotopy(system, start_parameters, start_solutions, target_paramet
     gamma = random_gamma(rng)
     t0 = time.perf_counter()
     h = StraightLineHomotopy(ws.system, ws.system, c1, c0, gamma, A)
-    out = solve_homotopy(h, X0[None], options=options, rng=rng, infinity=ws.infinity_measure)
+    out = solve_homotopy(h, X0[None], options=options, rng=rng, infinity=ws.infinity_measure, client=client)
     timings = {"total": time.perf_counter() - t0}
     bounds = system_bounds(system)
     seed_rec = seed if not isinstance(seed, np.random.Generator) else None
