@@ -25,9 +25,17 @@ P^3 x P^3.  So Horn's number of solutions is our ``n_real``: his "eight
 solutions" is ``n_real = 8``, i.e. ``n_essential = 4`` essential matrices and
 32 real solutions (b, q) of (67) with signs.
 
+With ``--survey`` the instances are solved through ``relori.survey`` on a
+Dask LocalCluster of ``--workers`` processes (or ``--scheduler``), with the
+survey's seeding (chunk ``c`` of ``--chunk`` instances drawn from
+``SeedSequence(seed, spawn_key=(stream, c))``, so other instances than
+without it), streaming aggregation (histograms, not per-instance records) and,
+with ``--survey-out DIR``, resumable chunk files; for runs of 10^6 and more.
+
 Usage::
 
     python -m studies.solution_counts [--n 5000] [--n-scenes 2000] [--chunk 500] [--seed 0] [--workers 2]
+    python -m studies.solution_counts --survey --n 1000000 --n-scenes 20000 --chunk 10000 [--survey-out DIR]
 """
 
 from __future__ import annotations
@@ -85,6 +93,47 @@ def count_chunk(kind, seed, c, lo, hi):
             d["gt"] = bool(len(qs) and np.min(quat.angle_between(qs, Q[k])) < GT_TOL)
         out.append(d)
     return out
+
+
+def run_survey(kind, seed, n, chunk, client, quiet, out=None):
+    """The same aggregates as :func:`run`, through ``relori.survey`` on ``client`` (histograms,
+    no per-instance records)."""
+    from relori.survey import survey
+    empty = dict(n=0, recs=[], n_real=Counter(), n_positive=Counter(), complete=0, mult4=0, pairs=0,
+                 pos_le_ess=0, gt=0, incomplete=[], survey=None)
+    if n == 0:
+        return empty
+    skind = {"random": "random-rays", "scene": "synthetic-scenes"}[kind]
+    prog = Progress(f"{kind}: {n} instances in chunks of {chunk} (survey)", -(-n // chunk), enabled=not quiet)
+    s = survey(skind, n, seed=seed, chunk_size=chunk, client=client,
+               out=None if out is None else f"{out}/{kind}", progress=lambda r: prog.update())
+    prog.close()
+    f = s.failed
+    return dict(n=s.n_done, recs=[], n_real=_counter(s.hist_n_real), n_positive=_counter(s.hist_n_positive),
+                complete=s.n_ok, mult4=s.n_real_mult4, pairs=s.n_pairs, pos_le_ess=s.n_pos_le_ess,
+                gt=s.n_truth_found,
+                incomplete=[dict(i=int(i), n_real=int(r), message=str(m))
+                            for i, r, m in zip(f["index"], f["n_real"], f["message"])],
+                survey=s)
+
+
+def _counter(hist):
+    return Counter({v: int(k) for v, k in enumerate(hist) if k})
+
+
+def _median(counter):
+    """``int(np.median(values))`` of the values a Counter counts."""
+    vals = sorted(counter)
+    tot = sum(counter.values())
+    acc = 0
+    lo = hi = None
+    for v in vals:
+        acc += counter[v]
+        if lo is None and acc >= (tot + 1) // 2:
+            lo = v
+        if hi is None and acc >= tot // 2 + 1:
+            hi = v
+    return int((lo + hi) / 2)
 
 
 def run(kind, seed, n, chunk, workers, quiet):
@@ -257,7 +306,7 @@ def _report(args, argv, rnd, sc, machine, elapsed):
         m = sc["n"]
         ps = sc["n_positive"]
         ge2 = sum(k for v, k in ps.items() if v >= 2)
-        med = int(np.median([d["n_positive"] for d in sc["recs"]]))
+        med = _median(sc["n_positive"])
         find.append("")
         find.append(
             f"Synthetic scenes (n = {m}): the true orientation is positive in {sc['gt']}/{m}, but "
@@ -274,7 +323,15 @@ def _report(args, argv, rnd, sc, machine, elapsed):
                    + markdown_table(["kind", "i", "n_real", "message"], bad))
     else:
         inc.append("None: every instance had 20 distinct finite non-singular solutions.")
-    inc.append("\nReproduce instance i: `studies.solution_counts.instance(kind, seed, i)` with kind "
+    if rnd.get("survey") is not None:
+        s_ = rnd["survey"]
+        inc.append(f"\nRun through `relori.survey` (--survey): chunks of {s_.chunk_size}, instance j of chunk c "
+                   "is the j-th draw of `default_rng(SeedSequence(seed, spawn_key=(stream, c)))` (stream 0 "
+                   "random rays, 1 scenes; `relori.survey.chunk_instances`), the solver of chunk c gets "
+                   "`default_rng(SeedSequence(seed, spawn_key=(10, c)))`; the counts do not depend on the "
+                   f"workers. Survey of the random rays: {s_.timings['wall']:.0f} s, "
+                   f"{s_.timings['instances_per_second']:.0f} instances/s on {len(s_.workers)} worker processes.")
+    inc.append("\nReproduce instance i (without --survey): `studies.solution_counts.instance(kind, seed, i)` with kind "
                "`\"random\"` (`random_rays(5, rng=SeedSequence(seed, spawn_key=(0, i)))`) or `\"scene\"` "
                "(`synthetic_scene(5, rng=SeedSequence(seed, spawn_key=(1, i)))`); chunk c = instances "
                "[c*chunk, (c+1)*chunk) is one `solve_five_point_batch` call with "
@@ -325,6 +382,11 @@ def main(argv=None) -> dict:
                     n_help="instances with totally random ray directions")
     p.add_argument("--n-scenes", type=int, default=None, help="synthetic scenes (default 2 n / 5)")
     p.add_argument("--chunk", type=int, default=500, help="instances per batch solve (default 500)")
+    p.add_argument("--survey", action="store_true",
+                   help="solve through relori.survey on a Dask LocalCluster of --workers processes")
+    p.add_argument("--scheduler", default=None, help="with --survey: a running Dask scheduler's address")
+    p.add_argument("--survey-out", default=None,
+                   help="with --survey: directory of resumable chunk files (random/, scene/)")
     argv = list(sys.argv[1:] if argv is None else argv)
     args = p.parse_args(argv)
     if args.n_scenes is None:
@@ -333,8 +395,19 @@ def main(argv=None) -> dict:
         p.error("--n-scenes must be >= 0 and --chunk >= 1")
     t0 = time.perf_counter()
     machine = machine_description()
-    rnd = run("random", args.seed, args.n, args.chunk, args.workers, args.quiet)
-    sc = run("scene", args.seed, args.n_scenes, args.chunk, args.workers, args.quiet)
+    if args.survey:
+        from relori.survey import connect
+        client, cluster = connect(args.scheduler, workers=args.workers)
+        try:
+            rnd, sc = (run_survey(k, args.seed, m, args.chunk, client, args.quiet, args.survey_out)
+                       for k, m in (("random", args.n), ("scene", args.n_scenes)))
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    else:
+        rnd = run("random", args.seed, args.n, args.chunk, args.workers, args.quiet)
+        sc = run("scene", args.seed, args.n_scenes, args.chunk, args.workers, args.quiet)
     elapsed = time.perf_counter() - t0
     md = _report(args, argv, rnd, sc, machine, elapsed)
     png = None if args.no_plot else _plot(args, rnd, sc)
