@@ -162,6 +162,11 @@ def _reject_constant(token):
     raise ValueError(f"non-finite number {token}")
 
 
+def _no_intrinsics_for_rays(K, K_right, name):
+    if K is not None or K_right is not None:
+        raise ValueError(f"FILE: {name} holds rays, not pixels; K/K_right (--K, --K-right) apply to pixel input")
+
+
 def _load_json(text, name, K, K_right):
     from .rays import RayPairs, from_pixels
     depth = _json_depth(text)
@@ -178,6 +183,7 @@ def _load_json(text, name, K, K_right):
     if not isinstance(data, dict):
         raise ValueError(f"FILE: JSON in {name} must be an object with 'left' and 'right' or pixel keys")
     if "left" in data and "right" in data:
+        _no_intrinsics_for_rays(K, K_right, name)
         return RayPairs(_numbers(data["left"], "left", name), _numbers(data["right"], "right", name))
     if "left_px" in data and "right_px" in data:
         KL = _numbers(data["K_left"], "K_left", name) if "K_left" in data else K
@@ -245,6 +251,7 @@ def _load(path, K=None, K_right=None):
         return _load_json(text, name, K, K_right), None
     A, header = _csv_table(text, name)
     if A.shape[1] == 6:
+        _no_intrinsics_for_rays(K, K_right, name)
         return RayPairs(A[:, :3], A[:, 3:]), header
     if A.shape[1] == 4:
         if K is None:

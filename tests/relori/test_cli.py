@@ -361,3 +361,29 @@ def test_broken_pipe_is_quiet(argv):
     err = proc.stderr.decode()
     assert proc.returncode == 141 and "Traceback" not in err and "Exception ignored" not in err
     assert err == ""
+
+
+def test_intrinsics_with_ray_input_are_refused(tmp_path, capsys):
+    _, rows = _scene_rows(5)
+    p = tmp_path / "rays.csv"
+    p.write_text("\n".join(",".join(r) for r in rows))
+    assert main(["fivepoint", str(p), "--K", "800,800,320,240"]) == 2
+    _one_error_line(capsys, "holds rays, not pixels")
+
+
+def test_help_documents_strict_json_and_exit_status(capsys):
+    for argv in (["--help"], ["solve", "--help"]):
+        with pytest.raises(SystemExit) as exc:
+            main(argv)
+        assert exc.value.code == 0
+        out = " ".join(capsys.readouterr().out.split())
+        assert "NaN and +-Infinity are written as null" in out and "141" in out
+    assert "null" in cli.__doc__ and "141" in cli.__doc__
+
+
+def test_interrupt_is_one_line(monkeypatch, capsys):
+    def interrupted(args):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(cli, "_cmd_demo", interrupted)
+    assert main(["demo"]) == 130
+    assert capsys.readouterr().err == "relori: interrupted\n"
