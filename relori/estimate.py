@@ -71,19 +71,26 @@ from relori import groups
 from relori import quaternion as quat
 from relori import solutions as sol
 from relori.coplanarity import closest_approach, triple_products, weights_ijcv
+from relori.critical import CriticalFit, fit_critical_surface
 from relori.iterative import (
     IterationOptions,
     OrientationResult,
     SearchResult,
+    _check_sigma,
     _collect,
+    _estimated_weights,
+    _normal_system,
     _problem,
     _scheme,
+    best_baseline,
     refine_many,
 )
 from relori.rays import RayPairs
 
-__all__ = ["SEED_KINDS", "ESTIMATE_STATUS", "ROBUST_COSTS", "ROBUST_PRESETS", "LeaveOneOut",
-           "RobustOptions", "RobustReport", "EstimateResult", "relative_orientation", "spread_subsets"]
+__all__ = ["SEED_KINDS", "ESTIMATE_STATUS", "ESTIMATE_WARNINGS", "LEAVE_ONE_OUT_METHODS",
+           "ROBUST_COSTS", "ROBUST_PRESETS", "LeaveOneOut", "RobustOptions", "RobustReport",
+           "RotationFit", "EstimateResult", "relative_orientation", "fit_rotation",
+           "count_distinct_pairs", "spread_subsets"]
 
 #: Kinds of starting values accepted by :func:`relative_orientation`.
 SEED_KINDS = ("five_point", "group", "random")
@@ -99,7 +106,39 @@ ESTIMATE_STATUS = {
     -2: "no path converged",
     -3: "no real positive five-point solution in any subset drawn (robust mode)",
     -4: "too few inliers to refine (robust mode)",
+    -5: "pure rotation: a rotation alone explains the rays at the noise level, so the baseline "
+        "is undetermined; q and R are the rotation-only fit (rotation), b is None",
+    -6: "normal matrix singular to working precision (condition >= 1/eps or infinite): the "
+        "minimum is not locally unique, the scene points lie on a critical surface (critical)",
 }
+
+#: Warnings of :class:`EstimateResult` (``warnings``): the answer stands but is weak.
+ESTIMATE_WARNINGS = {
+    "duplicate_pairs": "some ray pairs are repeated: the statistics (chi-square, covariance, "
+                       "leave-one-out) count the copies as independent observations",
+    "baseline_ill_determined": "the angular standard deviation of the baseline direction "
+                               "exceeds 10 degrees",
+    "near_critical": "condition number >= 1/sqrt(eps): the scene is near a critical surface, "
+                     "errors of the data are amplified by sqrt(condition) along its direction",
+}
+
+#: Methods of the leave-one-out check (``leave_one_out`` of :func:`relative_orientation`).
+LEAVE_ONE_OUT_METHODS = ("auto", "exact", "downdate", "off")
+
+#: ``leave_one_out="auto"`` re-solves exactly up to this many used pairs, else downdates.
+LOO_EXACT_MAX = 200
+#: Two-stage refinement (``sample_size=None``): above this many pairs ...
+SAMPLE_ABOVE = 5000
+#: ... every start is refined on a random sample of this many pairs first.
+SAMPLE_SIZE = 2000
+#: Baseline directions with an angular standard deviation above this (radians) are flagged.
+BASELINE_STD_MAX = float(np.deg2rad(10.0))
+#: Condition numbers from here on are "near critical" (half the digits of a step lost).
+NEAR_CRITICAL_CONDITION = float(1.0 / np.sqrt(np.finfo(float).eps))
+#: Condition numbers from here on (or infinite) are singular to working precision.
+SINGULAR_CONDITION = float(1.0 / np.finfo(float).eps)
+#: Ray pairs whose unit rays agree to this (every component) are the same pair.
+DISTINCT_TOL = 2.0 ** -40
 
 #: Robust costs of :class:`RobustOptions`: ``"msac"`` (truncated quadratic), ``"ransac"``
 #: (inlier count) and ``"lmeds"`` (least median of squares).
@@ -259,9 +298,34 @@ class LeaveOneOut:
     baseline_change : ndarray, shape (n,)
         Angle (radians) between the full and the leave-one-out baseline.
     converged : ndarray of bool, shape (n,)
-        Whether each recomputation converged.
+        Whether each recomputation converged (downdate: whether the
+        leverage is below 1, so that the downdated system is regular).
     level : float
         Family-wise significance level.
+    method : {"exact", "downdate"}
+        ``"exact"``: ``n`` refinements, each of the ``n - 1`` other pairs,
+        from the full solution (time and memory O(n^2)).  ``"downdate"``: one
+        Gauss-Newton step from the full solution with pair ``i`` removed from
+        the normal equations by a rank-one (Sherman-Morrison) downdate, with
+        the weights held at their full-solution values (time and memory O(n)).
+    leverage : ndarray, shape (n,) or None
+        Downdate only: ``h_i = w_i j_i^T Q j_i``, the leverage of pair ``i``
+        (``j_i`` its row of the Jacobian, ``Q`` the cofactor on the constraint
+        surface); the ``h_i`` of the used pairs sum to the five parameters.
+
+    Notes
+    -----
+    The downdate is the exact leave-one-out of the problem linearised at the
+    full solution: with the bordered normal matrix ``K`` of IJCV (34) / Rev
+    (28) (``Q`` its parameter block of ``K^-1``) and the gradient zero at
+    the minimum, removing pair ``i`` gives
+
+        E_(i) = E - w_i e_i^2 / (1 - h_i),     delta_(i) = w_i e_i Q j_i / (1 - h_i),
+
+    the deleted-residual identities of linear least squares (Sherman-Morrison
+    on ``K``).  It differs from the exact re-solve by the curvature of the
+    coplanarity errors over ``delta_(i)`` and by the change of the IJCV (11)
+    weights; both are second order in the (small) change ``delta_(i)``.
 
     Examples
     --------
@@ -269,8 +333,12 @@ class LeaveOneOut:
     >>> s = synthetic_scene(12, rng=5, noise_px=0.5)
     >>> res = relative_orientation(s.rays, seeds="group", seed=0, sigma=0.5 / 800)
     >>> loo = res.leave_one_out
-    >>> loo.statistic.shape, list(loo.outliers)
-    ((12,), [])
+    >>> loo.statistic.shape, list(loo.outliers), loo.method
+    ((12,), [], 'exact')
+    >>> fast = relative_orientation(s.rays, seeds="group", seed=0, sigma=0.5 / 800,
+    ...                             leave_one_out="downdate").leave_one_out
+    >>> fast.method, list(fast.outliers), round(float(np.nansum(fast.leverage)), 6)
+    ('downdate', [], 5.0)
     """
 
     error: np.ndarray
@@ -282,6 +350,8 @@ class LeaveOneOut:
     baseline_change: np.ndarray
     converged: np.ndarray
     level: float
+    method: str = "exact"
+    leverage: np.ndarray | None = None
 
     @property
     def outliers(self) -> np.ndarray:
@@ -402,6 +472,272 @@ class RobustReport:
     __repr__ = __str__
 
 
+@dataclasses.dataclass(frozen=True, eq=False)
+class RotationFit:
+    """Rotation-only fit ``r_i ~ R l_i`` of the ray pairs, and the test whether it suffices.
+
+    When the baseline is zero (or negligible against the distances of the
+    scene points) the rays of a pair are parallel after rotation, every
+    ``c_i = l'_i x r_i`` of IJCV (26) vanishes at the true rotation and the
+    best-baseline matrix ``C = sum w_i c_i c_i^T`` of IJCV (14) is zero: every
+    baseline fits equally well (IJCV section 5), the rotation alone is
+    determined.  It is found in closed form as the rotation that maximises
+    ``sum w_i r_i . (q l_i q*)`` -- absolute orientation of the two bundles
+    of unit rays (Horn 1987, section 4: the eigenvector of the largest
+    eigenvalue of the 4x4 matrix ``N``).
+
+    Attributes
+    ----------
+    q : ndarray, shape (4,)
+        Rotation (unit quaternion, canonical sign), left -> right frame.
+    R : ndarray, shape (3, 3)
+        Its matrix.
+    residuals : ndarray, shape (n,)
+        ``|r_i - R l_i|`` (radians, to first order); NaN for unused pairs.
+    error : float
+        ``sum w_i |r_i - R l_i|^2`` with ``w_i = 1 / (sigma_l,i^2 + sigma_r,i^2)``
+        (``sigma = 1`` when not given): each pair's two components of
+        disagreement, in units of their variance.
+    dof : int
+        ``2 n - 3``.
+    variance_factor : float
+        ``error / dof``.
+    covariance : ndarray, shape (3, 3)
+        Of the small rotation ``δω`` (right frame, radians^2):
+        ``variance_factor * (sum w_i (I - l'_i l'_i^T))^-1``, the linearised
+        least-squares covariance (``r_i - R l_i ~ δω x l'_i``).
+    angle_std : float
+        ``sqrt(trace(covariance))``: RMS angle error of the rotation.
+    chi2_pvalue : float
+        Upper-tail p-value of ``error`` against chi-square with ``dof``
+        degrees of freedom; NaN without ``sigma``.
+    f_statistic, f_pvalue : float
+        The rotation-only model against the general one (rotation, baseline
+        and a depth per pair): ``F = ((error - E) / (n + 2)) / (E / (n - 5))``
+        with ``E`` the IJCV (11)-weighted coplanarity error of the general
+        minimum (same ``sigma``), F(n + 2, n - 5) distributed under a pure
+        rotation; NaN when not computed (``fit_rotation`` alone, ``n = 5``).
+    exact : bool
+        The residuals are at rounding level (RMS at most ``exact_rms`` of
+        :class:`~relori.iterative.IterationOptions`): a noise-free rotation.
+    is_pure_rotation : bool
+        The rotation alone is not rejected: ``exact``, or no test available
+        rejects it at ``level`` (chi-square with ``sigma``; F when computed).
+    level : float
+        Significance level of the tests.
+    n : int
+        Pairs used.
+
+    References
+    ----------
+    B.K.P. Horn, "Closed-form solution of absolute orientation using unit
+    quaternions", J. Opt. Soc. Am. A 4 (1987) 629-642, section 4 (cited in
+    IJCV as [20]); IJCV section 5 and (14), (26).
+    """
+
+    q: np.ndarray
+    R: np.ndarray
+    residuals: np.ndarray
+    error: float
+    dof: int
+    variance_factor: float
+    covariance: np.ndarray
+    angle_std: float
+    chi2_pvalue: float
+    f_statistic: float
+    f_pvalue: float
+    exact: bool
+    is_pure_rotation: bool
+    level: float
+    n: int
+
+    def to_dict(self) -> dict:
+        """Plain-Python dict for JSON output (NaN as None)."""
+        out = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, np.ndarray):
+                v = np.where(np.isfinite(v), v, None).tolist()
+            elif isinstance(v, (float, np.floating)):
+                v = float(v) if np.isfinite(v) else None
+            elif isinstance(v, (np.bool_, np.integer)):
+                v = v.item()
+            out[f.name] = v
+        return out
+
+    def __str__(self) -> str:
+        axis, angle = quat.to_axis_angle(self.q)
+        return (f"rotation-only fit (n = {self.n}): {np.degrees(angle):.4f} deg about "
+                f"{np.array2string(axis, precision=4)}, RMS angle error "
+                f"{np.degrees(self.angle_std):.3g} deg; chi-square p = {self.chi2_pvalue:.3g}, "
+                f"F p = {self.f_pvalue:.3g}: "
+                + ("pure rotation not rejected" if self.is_pure_rotation else "rejected"))
+
+    __repr__ = __str__
+
+
+def _rotation_fit(rays, sigma_l, sigma_r, sigma_given, used, level, exact_rms,
+                  general_error=None):
+    """Horn (1987) closed-form rotation on the used unit rays, with its tests."""
+    rows = np.flatnonzero(used)
+    m = rows.size
+    L, Rr = rays.left[rows], rays.right[rows]
+    sl = np.broadcast_to(np.asarray(sigma_l, dtype=float), (rays.n,))[rows]
+    sr = np.broadcast_to(np.asarray(sigma_r, dtype=float), (rays.n,))[rows]
+    w = 1.0 / (sl * sl + sr * sr)
+    S = np.einsum("i,ia,ib->ab", w, L, Rr)  # S_ab = sum w l_a r_b (Horn 1987, (40))
+    (xx, xy, xz), (yx, yy, yz), (zx, zy, zz) = S
+    N = np.array([  # Horn 1987, section 4 (the matrix N)
+        [xx + yy + zz, yz - zy, zx - xz, xy - yx],
+        [yz - zy, xx - yy - zz, xy + yx, zx + xz],
+        [zx - xz, xy + yx, -xx + yy - zz, yz + zy],
+        [xy - yx, zx + xz, yz + zy, -xx - yy + zz],
+    ])
+    q = quat.canonical(np.linalg.eigh(N)[1][:, -1])
+    R = quat.to_matrix(q)
+    lp = L @ R.T
+    res = Rr - lp
+    r2 = np.einsum("ij,ij->i", res, res)
+    error = float(np.sum(w * r2))
+    dof = 2 * m - 3
+    vf = error / dof
+    A = np.einsum("i,ab->ab", w, np.eye(3)) - np.einsum("i,ia,ib->ab", w, lp, lp)
+    with np.errstate(all="ignore"):
+        try:
+            cof = np.linalg.inv(A)
+        except np.linalg.LinAlgError:
+            cof = np.full((3, 3), np.inf)
+    cov = vf * cof
+    exact = bool(np.sqrt(np.mean(r2)) <= exact_rms)
+    from scipy import stats   # imported when needed: scipy.stats costs ~1 s to import
+    chi_p = float(stats.chi2.sf(error, dof)) if sigma_given else np.nan
+    f_stat = f_p = np.nan
+    if general_error is not None and m > 5 and np.isfinite(general_error):
+        with np.errstate(all="ignore"):
+            f_stat = float(np.float64(error - general_error) / (m + 2)
+                           / (np.float64(general_error) / (m - 5)))
+        f_p = float(stats.f.sf(f_stat, m + 2, m - 5)) if not np.isnan(f_stat) else np.nan
+    rejected = (np.isfinite(chi_p) and chi_p < level) or (np.isfinite(f_p) and f_p < level) \
+        or (np.isnan(chi_p) and np.isnan(f_p))
+    full = np.full(rays.n, np.nan)
+    full[rows] = np.sqrt(r2)
+    return RotationFit(
+        q=q, R=R, residuals=full, error=error, dof=int(dof), variance_factor=float(vf),
+        covariance=cov, angle_std=float(np.sqrt(max(np.trace(cov), 0.0))), chi2_pvalue=chi_p,
+        f_statistic=f_stat, f_pvalue=f_p, exact=exact, is_pure_rotation=bool(exact or not rejected),
+        level=float(level), n=int(m))
+
+
+def fit_rotation(left, right=None, *, sigma=None, sigma_right=None,
+                 level: float = 0.05) -> RotationFit:
+    """Best rotation taking the left rays onto the right ones, as if the baseline were zero.
+
+    Parameters
+    ----------
+    left, right : array_like, shape (n, 3)
+        Corresponding ray directions (any non-zero length), or a
+        :class:`~relori.rays.RayPairs` as ``left``; ``n >= 2``.
+    sigma, sigma_right : float or array_like of shape (n,), optional
+        Standard deviations (radians) of the left and right ray directions
+        (each component perpendicular to the ray); enable the chi-square test
+        of the rotation-only model.  ``sigma_right`` defaults to ``sigma``.
+    level : float, default 0.05
+        Significance level of that test.
+
+    Returns
+    -------
+    RotationFit
+        ``f_statistic`` is NaN (it needs the general solution, see
+        :func:`relative_orientation`); ``is_pure_rotation`` is decided by the
+        chi-square test, or by ``exact`` alone without ``sigma``.
+
+    Raises
+    ------
+    ValueError
+        Naming the argument: bad rays, ``n < 2``, bad ``sigma`` or ``level``.
+
+    Notes
+    -----
+    Conventions: as :mod:`relori.iterative` (``r ~ q l q*``, right frame).
+    The fit maximises ``sum w_i r_i . R l_i`` (equivalently minimises
+    ``sum w_i |r_i - R l_i|^2`` for unit rays) in closed form.
+
+    References
+    ----------
+    B.K.P. Horn, J. Opt. Soc. Am. A 4 (1987) 629-642, section 4; IJCV section 5.
+
+    Examples
+    --------
+    >>> from relori.rays import random_rays
+    >>> left = random_rays(10, rng=0).left
+    >>> q = quat.from_axis_angle([0.0, 0.0, 1.0], 0.3)
+    >>> fit = fit_rotation(left, quat.rotate(q, left))
+    >>> bool(quat.angle_between(fit.q, q) < 1e-12), fit.exact, fit.is_pure_rotation
+    (True, True, True)
+    """
+    rays = _as_pairs(left, right)
+    if rays.n < 2:
+        raise ValueError(f"left and right must contain at least 2 ray pairs, got {rays.n}")
+    if not isinstance(level, numbers.Real) or not 0 < level < 1:
+        raise ValueError(f"level must be in (0, 1), got {level!r}")
+    if sigma is None and sigma_right is not None:
+        raise ValueError("sigma_right needs sigma (the left-ray standard deviation) too")
+    sl = 1.0 if sigma is None else _check_sigma(sigma, "sigma", rays.n)
+    sr = sl if sigma_right is None else _check_sigma(sigma_right, "sigma_right", rays.n)
+    return _rotation_fit(rays, sl, sr, sigma is not None, np.ones(rays.n, dtype=bool), level,
+                         IterationOptions().exact_rms)
+
+
+def count_distinct_pairs(left, right=None, *, tol: float = DISTINCT_TOL) -> int:
+    """Number of distinct ray pairs: rows whose unit rays differ by more than ``tol``.
+
+    Two pairs are the same when every component of the unit left rays and of
+    the unit right rays agrees to within ``tol`` (default ``2^-40``, about
+    ``1e-12`` radians: copies of a pair at different lengths agree to a few
+    ``eps``).  Time O(n log n), memory O(n).
+
+    Parameters
+    ----------
+    left, right : array_like, shape (n, 3)
+        Ray directions, or a :class:`~relori.rays.RayPairs` as ``left``.
+    tol : float, default 2**-40
+
+    Returns
+    -------
+    int
+
+    Notes
+    -----
+    Pairs are hashed on a grid of spacing ``tol``; grid cells are exact up
+    to their boundaries, so when fewer than 64 cells are occupied their
+    representatives are clustered again pairwise (a pair within ``tol`` of
+    another is the same), which makes small counts -- the ones that decide
+    whether five distinct pairs exist -- exact.
+
+    Examples
+    --------
+    >>> from relori.rays import random_rays
+    >>> r = random_rays(4, rng=0)
+    >>> count_distinct_pairs(np.tile(r.left, (5, 1)), 3 * np.tile(r.right, (5, 1)))
+    4
+    """
+    rays = _as_pairs(left, right)
+    if not isinstance(tol, numbers.Real) or not np.isfinite(tol) or tol <= 0:
+        raise ValueError(f"tol must be a positive finite number, got {tol!r}")
+    X = np.hstack([rays.left, rays.right])
+    keys = np.ascontiguousarray(np.floor(X / tol).astype(np.int64))
+    _, first = np.unique(keys.view(np.dtype((np.void, 48))).ravel(), return_index=True)
+    if first.size >= 64:
+        return int(first.size)
+    reps = X[np.sort(first)]
+    label = np.arange(len(reps))
+    close = np.max(np.abs(reps[:, None, :] - reps[None, :, :]), axis=-1) <= tol
+    for i in range(len(reps)):  # union of near cells (few: at most 63)
+        j = np.flatnonzero(close[i])
+        label[np.isin(label, label[j])] = label[i]
+    return int(np.unique(label).size)
+
+
 _DELEGATED = {f.name for f in dataclasses.fields(OrientationResult)} | {"nit", "std"}
 _DELEGATED -= {"success", "status", "message"}
 
@@ -451,6 +787,25 @@ class EstimateResult:
         What the robust mode did; None without ``robust=True``.  Its
         ``inliers``, ``inlier_ratio`` and ``n_subsets`` are also available as
         :attr:`inliers`, :attr:`inlier_ratio` and :attr:`n_subsets_drawn`.
+    warnings : tuple of str
+        Codes of :data:`ESTIMATE_WARNINGS` (the message says more): the
+        answer is given, and its status may be a success, but it is weak.
+    rotation : RotationFit or None
+        The rotation-only fit and its tests (the pure-rotation check).  With
+        status -5 (pure rotation) ``res.q`` and ``res.R`` are its ``q`` and
+        ``R`` and every other orientation attribute (``b``, ``E`` ...) is
+        None: the baseline is undetermined.
+    critical : CriticalFit or None
+        :func:`relori.critical.fit_critical_surface` at the solution (IJCV
+        weights): the flattest direction, its critical surface, the
+        condition number from the singular values of the weighted Jacobian.
+    n_distinct : int or None
+        Distinct ray pairs (:func:`count_distinct_pairs`).
+    sample_size : int or None
+        Two-stage refinement: the number of pairs of the random sample on
+        which every start was refined first; None for one stage.
+    sample_search : SearchResult or None
+        The minima found on that sample (the starts of the second stage).
 
     Examples
     --------
@@ -475,12 +830,32 @@ class EstimateResult:
     n_seed_solutions: int
     timings: dict
     robust: RobustReport | None = None
+    warnings: tuple = ()
+    rotation: RotationFit | None = None
+    critical: CriticalFit | None = None
+    n_distinct: int | None = None
+    sample_size: int | None = None
+    sample_search: SearchResult | None = None
 
     def __getattr__(self, name):
         if name in _DELEGATED:
             best = object.__getattribute__(self, "best")
-            return None if best is None else getattr(best, name)
+            if best is None:
+                rot = object.__getattribute__(self, "rotation")
+                if name in ("q", "R") and rot is not None and \
+                        object.__getattribute__(self, "status") == PURE_ROTATION:
+                    return getattr(rot, name)
+                return None
+            return getattr(best, name)
         raise AttributeError(f"{type(self).__name__!s} has no attribute {name!r}")
+
+    @property
+    def baseline_std(self) -> float | None:
+        """Angular standard deviation (radians) of the baseline direction: the square root of
+        the largest eigenvalue of the ``δb`` block of the covariance; None without a solution."""
+        if self.best is None:
+            return None
+        return _baseline_std(self.best.covariance)
 
     @property
     def outliers(self) -> np.ndarray:
@@ -519,6 +894,16 @@ class EstimateResult:
             "search": self.search.to_dict(),
             "leave_one_out": None if self.leave_one_out is None else self.leave_one_out.to_dict(),
             "robust": None if self.robust is None else self.robust.to_dict(),
+            "warnings": list(self.warnings),
+            "rotation": None if self.rotation is None else self.rotation.to_dict(),
+            "critical": None if self.critical is None else {
+                "condition": _finite_or_none(self.critical.condition),
+                "form": self.critical.surface.form,
+                "direction": self.critical.direction.tolist(),
+                "singular_values": self.critical.singular_values.tolist()},
+            "baseline_std": _finite_or_none(self.baseline_std),
+            "n_distinct": self.n_distinct,
+            "sample_size": self.sample_size,
             "timings": dict(self.timings),
         }
 
@@ -533,6 +918,8 @@ class EstimateResult:
             rows.append("  " + str(self.robust))
         if self.best is not None:
             rows += ["  " + line for line in str(self.best).splitlines()]
+        elif self.status == PURE_ROTATION and self.rotation is not None:
+            rows.append("  " + str(self.rotation))
         if self.leave_one_out is not None:
             out = self.leave_one_out.outliers
             rows.append(
@@ -547,6 +934,21 @@ class EstimateResult:
 
 # ---------------------------------------------------------------------------
 # helpers
+
+PURE_ROTATION = -5
+SINGULAR = -6
+
+
+def _finite_or_none(v):
+    return float(v) if v is not None and np.isfinite(v) else None
+
+
+def _baseline_std(cov) -> float:
+    """sqrt of the largest eigenvalue of the 3x3 δb block (NaN if not finite)."""
+    c = np.asarray(cov)[:3, :3]
+    if not np.all(np.isfinite(c)):
+        return float("nan")
+    return float(np.sqrt(max(np.linalg.eigvalsh(0.5 * (c + c.T))[-1], 0.0)))
 
 
 def _as_pairs(left, right) -> RayPairs:
@@ -567,7 +969,8 @@ def spread_subsets(rays: RayPairs, k: int, rng=None) -> np.ndarray:
     of the angular distances between the left rays and between the right
     rays) from those already chosen.  Widely spread rays make the five-pair
     problem better conditioned; disjoint subsets limit the damage a single
-    gross error can do.
+    gross error can do.  Only the distances of the candidates to the (at most
+    four) pairs already chosen are computed: time O(k n), memory O(n).
 
     Parameters
     ----------
@@ -605,8 +1008,7 @@ def spread_subsets(rays: RayPairs, k: int, rng=None) -> np.ndarray:
     if n < 5:
         raise ValueError(f"rays must contain at least 5 ray pairs, got {n}")
     gen = quat.as_generator(rng)
-    ang = np.arccos(np.clip(rays.left @ rays.left.T, -1, 1))
-    ang += np.arccos(np.clip(rays.right @ rays.right.T, -1, 1))
+    L, R = rays.left, rays.right
     used = np.zeros(n)
     out: list = []
     seen = set()
@@ -616,10 +1018,14 @@ def spread_subsets(rays: RayPairs, k: int, rng=None) -> np.ndarray:
         least = np.flatnonzero(used == used.min())
         chosen = [int(gen.choice(least))]
         while len(chosen) < 5:
-            rest = np.setdiff1d(np.arange(n), chosen)
-            u = used[rest]
-            cand = rest[u == u.min()]
-            score = np.min(ang[np.ix_(cand, chosen)], axis=1)
+            # the angular distances of the candidates to the chosen pairs only:
+            # memory O(n), no n x n matrix
+            avail = np.ones(n, dtype=bool)
+            avail[chosen] = False
+            cand = np.flatnonzero(avail & (used == used[avail].min()))
+            ang = np.arccos(np.clip(L[cand] @ L[chosen].T, -1, 1))
+            ang += np.arccos(np.clip(R[cand] @ R[chosen].T, -1, 1))
+            score = np.min(ang, axis=1)
             chosen.append(int(cand[np.argmax(score)]))
         key = tuple(sorted(chosen))
         used[chosen] += 1
@@ -696,6 +1102,85 @@ def _leave_one_out(rays, best, *, scheme, weights, sigma, sigma_right, options, 
         pvalue=full(p, np.nan), flagged=full(flagged, False), rotation_change=full(rot, np.nan),
         baseline_change=full(base, np.nan), converged=full(conv, False), level=float(level),
     )
+
+
+def _leave_one_out_downdate(rays, best, prob, S, *, level, used=None):
+    """Leave-one-out by rank-one downdates of the normal equations at ``best``: O(n).
+
+    See :class:`LeaveOneOut` (Notes) for the formulas; NaN for unused pairs.
+    """
+    n = rays.n
+    used = np.ones(n, dtype=bool) if used is None else np.asarray(used, dtype=bool)
+    rows = np.flatnonzero(used)
+    m = rows.size
+    q, x = S.state(best.q[None], best.b[None])
+    W = np.where(used, best.weights, 0.0)[None]
+    K, _, _, _, scale = _normal_system(S, prob, q, x, W)
+    e, J = S.linearise(prob, q, x)
+    p = S.n_params
+    with np.errstate(all="ignore"):
+        try:
+            Kinv = np.linalg.inv(K[0])
+        except np.linalg.LinAlgError:
+            Kinv = np.linalg.pinv(K[0])
+    Q = Kinv[:p, :p] / scale[0]   # cofactor of the parameters, true weights
+    Q = 0.5 * (Q + Q.T)
+    Jm, em, wm = J[0, rows], e[0, rows], W[0, rows]
+    del J, e
+    A = Jm @ Q                                   # a_i = Q j_i
+    h = wm * np.einsum("ij,ij->i", A, Jm)        # leverages
+    with np.errstate(all="ignore"):
+        drop = wm * em * em / (1.0 - h)          # E - E_(i)
+        delta = (wm * em / (1.0 - h))[:, None] * A
+    err = best.error - drop
+    dof = m - 6
+    vf = err / dof
+    with np.errstate(divide="ignore", invalid="ignore"):
+        F = np.maximum(drop, 0.0) / vf
+    F = np.where(np.isfinite(F), F, np.inf)
+    from scipy import stats   # imported when needed: scipy.stats costs ~1 s to import
+    pv = stats.f.sf(F, 1, dof)
+    T = S.to_bw(q, np.asarray(best.b)[None])[0]   # (δb, δω) from the scheme's increments
+    bw = delta @ T.T
+    rot = np.linalg.norm(bw[:, 3:], axis=1)
+    base = np.linalg.norm(bw[:, :3], axis=1)
+    conv = np.isfinite(err) & (h < 1.0) & np.all(np.isfinite(bw), axis=1)
+    flagged = (pv < level / m) & conv
+
+    def full(values, fill):
+        out = np.full(n, fill, dtype=bool if isinstance(fill, bool) else float)
+        out[rows] = values
+        return out
+
+    return LeaveOneOut(
+        error=full(err, np.nan), variance_factor=full(vf, np.nan), statistic=full(F, np.nan),
+        pvalue=full(pv, np.nan), flagged=full(flagged, False), rotation_change=full(rot, np.nan),
+        baseline_change=full(base, np.nan), converged=full(conv, False), level=float(level),
+        method="downdate", leverage=full(h, np.nan),
+    )
+
+
+def _loo_method(leave_one_out, robust: bool) -> str:
+    """Resolve ``leave_one_out`` to one of LEAVE_ONE_OUT_METHODS (ValueError if unknown)."""
+    if leave_one_out is None:
+        return "off" if robust else "auto"
+    if leave_one_out is True:
+        return "auto"
+    if leave_one_out is False:
+        return "off"
+    if isinstance(leave_one_out, str) and leave_one_out in LEAVE_ONE_OUT_METHODS:
+        return leave_one_out
+    raise ValueError(f"leave_one_out must be a bool, None or one of {LEAVE_ONE_OUT_METHODS}, "
+                     f"got {leave_one_out!r}")
+
+
+def _run_leave_one_out(method, rays, best, prob, S, *, weights, sigma, sigma_right, opts, level,
+                       used=None):
+    m = rays.n if used is None else int(np.sum(used))
+    if method == "exact" or (method == "auto" and m <= LOO_EXACT_MAX):
+        return _leave_one_out(rays, best, scheme=S.name, weights=weights, sigma=sigma,
+                              sigma_right=sigma_right, options=opts, level=level, used=used)
+    return _leave_one_out_downdate(rays, best, prob, S, level=level, used=used)
 
 
 # ---------------------------------------------------------------------------
@@ -896,13 +1381,92 @@ def _robust(rays, prob, S, opts, ro: RobustOptions, gen, mode, weights, sigma, s
 # the estimator
 
 
+def _general_error(rays, prob, q, b, used):
+    """IJCV (11)-weighted coplanarity error at (q, b) over the used pairs (given sigma or 1)."""
+    mask = used.astype(float)[None]
+    W = _estimated_weights(prob, np.asarray(q)[None], np.asarray(b)[None], mask)[0]
+    t = triple_products(rays, q, b)
+    return float(np.sum(W * t * t))
+
+
+def _assess(rays, prob, best, search, used, n_distinct, level):
+    """The honesty checks of IJCV sections 5, 7 and 12 at the answer.
+
+    Returns ``(status or None, warnings, notes, rotation, critical)``: a status
+    that replaces the search's (pure rotation, singular), warning codes and
+    the sentences for the message.
+    """
+    warnings, notes = [], []
+    n_used = int(np.sum(used))
+    ref = best
+    if ref is None and search.minima:
+        ref = min(search.minima, key=lambda m: m.error)
+    args = (rays, prob.sigma_l, prob.sigma_r, prob.sigma_given, used, level, prob.opts.exact_rms)
+    if ref is not None:
+        q_ref, b_ref = ref.q, ref.b
+    else:  # nothing converged: the best baseline for the rotation-only fit (IJCV section 5)
+        q_ref = _rotation_fit(*args).q
+        b_ref = best_baseline(rays, q_ref, weights=used.astype(float)).b
+    rot = _rotation_fit(*args, general_error=_general_error(rays, prob, q_ref, b_ref, used))
+    if n_distinct < rays.n:
+        warnings.append("duplicate_pairs")
+        notes.append(f"{rays.n - n_distinct} repeated ray pair(s): {n_distinct} distinct of "
+                     f"{rays.n}")
+    if rot.is_pure_rotation:
+        why = ("the residuals of the rotation alone are at rounding level" if rot.exact else
+               f"the rotation alone is not rejected (chi-square p = {rot.chi2_pvalue:.3g}, "
+               f"F p = {rot.f_pvalue:.3g} at level {level:g})")
+        notes.append(f"{why}; rotation RMS angle error {np.degrees(rot.angle_std):.3g} deg")
+        return PURE_ROTATION, warnings, notes, rot, None
+    if best is None or n_used < 5:
+        return None, warnings, notes, rot, None
+    crit = fit_critical_surface(rays, best.q, best.b, weights=np.where(used, best.weights, 0.0))
+    cond = max(crit.condition, best.condition)
+    cond = cond if np.isfinite(cond) else np.inf
+    status = None
+    where = (f"condition {cond:.3g}, flattest direction's critical surface a "
+             f"{crit.surface.form.replace('_', ' ')}")
+    if cond >= SINGULAR_CONDITION:
+        status = SINGULAR
+        notes.append(where)
+    elif cond >= NEAR_CRITICAL_CONDITION:
+        warnings.append("near_critical")
+        notes.append(f"near-critical: {where}")
+    std_b = _baseline_std(best.covariance)
+    if std_b > BASELINE_STD_MAX:
+        warnings.append("baseline_ill_determined")
+        notes.append(f"baseline ill-determined: angular standard deviation "
+                     f"{np.degrees(std_b):.3g} deg")
+    return status, warnings, notes, rot, crit
+
+
+def _sample_stage(sample_size, n):
+    """Pairs of the first refinement stage (n: one stage)."""
+    if sample_size is None:
+        return SAMPLE_SIZE if n > SAMPLE_ABOVE else n
+    if not isinstance(sample_size, numbers.Integral) or isinstance(sample_size, bool) \
+            or sample_size < 5:
+        raise ValueError(f"sample_size must be None or an int >= 5, got {sample_size!r}")
+    return min(int(sample_size), n)
+
+
+def _subset_arg(v, idx, n):
+    """Per-pair arrays (sigma, weights) restricted to ``idx``; strings and scalars as they are."""
+    if v is None or isinstance(v, str) or np.ndim(v) == 0:
+        return v
+    a = np.asarray(v)
+    return a[idx] if a.ndim == 1 and a.shape[0] == n else a
+
+
+
 def relative_orientation(left, right=None, *, seeds: str = "five_point", seed=None,
                          scheme: str = "rev", weights="ijcv", sigma=None, sigma_right=None,
                          n_subsets: int = 4, group: str = "icosahedral", n_random: int = 30,
                          leave_one_out: bool | None = None, loo_level: float = 0.01,
                          options: IterationOptions | str | None = None,
                          five_point_mode: str | None = None, robust: bool = False,
-                         robust_options: RobustOptions | str | None = None) -> EstimateResult:
+                         robust_options: RobustOptions | str | None = None,
+                         sample_size: int | None = None) -> EstimateResult:
     """Relative orientation from ``n >= 5`` ray pairs: the positive global least-squares minimum.
 
     Parameters
@@ -931,11 +1495,16 @@ def relative_orientation(left, right=None, *, seeds: str = "five_point", seed=No
         Rotation group for ``seeds="group"`` (:func:`relori.groups.rotation_group`).
     n_random : int, default 30
         Number of random rotations for ``seeds="random"``.
-    leave_one_out : bool, optional
+    leave_one_out : bool or {"auto", "exact", "downdate", "off"}, optional
         Recompute without each pair in turn and flag gross errors (needs
-        ``n >= 7`` used pairs).  Default: True, except in robust mode (where
-        it would run over the inliers only: ``n`` refinements of ``n``
-        pairs each).
+        ``n >= 7`` used pairs; asking for it explicitly with fewer raises).
+        ``"exact"``: ``n`` refinements of ``n - 1`` pairs (O(n^2) time and
+        memory); ``"downdate"``: one Gauss-Newton step per pair by a
+        rank-one downdate of the normal equations (O(n), see
+        :class:`LeaveOneOut`); ``"auto"`` (or True): exact up to
+        :data:`LOO_EXACT_MAX` (200) used pairs, downdate above; ``"off"``
+        (or False).  Default None: ``"auto"``, except ``"off"`` in robust
+        mode (where it runs over the inliers only).
     loo_level : float, default 0.01
         Family-wise level of the leave-one-out test (Bonferroni over pairs).
     options : IterationOptions or str, optional
@@ -957,12 +1526,48 @@ def relative_orientation(left, right=None, *, seeds: str = "five_point", seed=No
     robust_options : RobustOptions or str, optional
         Settings or a preset name (:data:`ROBUST_PRESETS`); the
         ``"default"`` preset if None.
+    sample_size : int, optional
+        Two-stage refinement: every start is refined on a random sample of
+        this many pairs (drawn from ``seed``; the five-point subsets are
+        drawn from it too), then the distinct positive minima of the sample
+        within twice its least error (at most three) are refined on all
+        pairs.  Default None: :data:`SAMPLE_SIZE` (2000) pairs when ``n >``
+        :data:`SAMPLE_ABOVE` (5000), one stage on all pairs otherwise; an
+        int ``>= n`` means one stage.  Not used in robust mode.
 
     Returns
     -------
     EstimateResult
         ``success`` False (with a message) when no positive minimum is found;
-        the orientation attributes are then None.  Robust mode: ``robust``
+        the orientation attributes are then None.  Checked at the answer
+        (``status``, ``warnings``, ``message``):
+
+        * *pure rotation* (status -5, not a success): a rotation alone
+          explains the rays at the noise level (:class:`RotationFit`:
+          residuals at rounding level, or neither the chi-square test of the
+          rotation-only model with ``sigma`` nor its F test against the
+          general minimum rejects it at ``options.chi2_level``).  The
+          baseline is undetermined (IJCV section 5); ``q`` and ``R`` are the
+          rotation-only fit, ``res.rotation.angle_std`` its accuracy.
+        * *singular* (status -6, not a success; the minimum is kept): the
+          condition number (the larger of
+          :func:`relori.critical.fit_critical_surface`'s, from the singular
+          values of the weighted Jacobian, and ``best.condition``) is infinite
+          or at least ``1/eps``: the points are on a critical surface to
+          working precision (IJCV section 12), the minimum is not locally
+          unique.
+        * warning ``"near_critical"``: condition at least ``1/sqrt(eps)``
+          (6.7e7) -- a Gauss-Newton step loses half the digits, and data
+          errors are amplified by ``sqrt(condition)`` along the flattest
+          direction (generic scenes: about 1e4, critical_surfaces study);
+          ``res.critical`` gives the direction and its surface.
+        * warning ``"baseline_ill_determined"``: the baseline's angular
+          standard deviation (:attr:`EstimateResult.baseline_std`, from the
+          covariance) exceeds :data:`BASELINE_STD_MAX` (10 degrees).
+        * warning ``"duplicate_pairs"``: repeated pairs (fewer than five
+          distinct ones raise).
+
+        Robust mode: ``robust``
         (a :class:`RobustReport`), ``inliers``, ``inlier_ratio`` and
         ``n_subsets_drawn``; the diagnostics of the refined solution
         (``error``, ``variance_factor``, ``chi2_*``, ``covariance``) are
@@ -972,7 +1577,8 @@ def relative_orientation(left, right=None, *, seeds: str = "five_point", seed=No
     ------
     ValueError
         Naming the argument: rays not of shape (n, 3), not finite, zero,
-        unequal counts or ``n < 5``; unknown ``seeds``, ``scheme`` or
+        unequal counts, ``n < 5`` or fewer than 5 distinct pairs
+        (:func:`count_distinct_pairs`); unknown ``seeds``, ``scheme`` or
         ``weights``; bad ``sigma``, ``n_subsets``, ``n_random``, ``loo_level``;
         ``robust=True`` with ``n < 6``, or with the msac/ransac cost but
         without ``sigma``; bad ``robust_options``.
@@ -1021,13 +1627,17 @@ def relative_orientation(left, right=None, *, seeds: str = "five_point", seed=No
     n = rays.n
     if n < 5:
         raise ValueError(f"left and right must contain at least 5 ray pairs, got {n}")
+    n_distinct = count_distinct_pairs(rays)
+    if n_distinct < 5:
+        raise ValueError(f"left and right must contain at least 5 distinct ray pairs, got "
+                         f"{n_distinct} distinct among {n}")
+    method = _loo_method(leave_one_out, robust)
     if robust:
         return _relative_orientation_robust(
             t0, rays, seeds=seeds, seed=seed, scheme=scheme, weights=weights, sigma=sigma,
-            sigma_right=sigma_right, leave_one_out=bool(leave_one_out), loo_level=loo_level,
-            options=options, five_point_mode=five_point_mode, robust_options=robust_options)
-    if leave_one_out is None:
-        leave_one_out = True
+            sigma_right=sigma_right, leave_one_out=method, loo_level=loo_level,
+            options=options, five_point_mode=five_point_mode, robust_options=robust_options,
+            n_distinct=n_distinct)
     if seeds not in SEED_KINDS:
         raise ValueError(f"seeds must be one of {SEED_KINDS}, got {seeds!r}")
     for name, v in (("n_subsets", n_subsets), ("n_random", n_random)):
@@ -1035,6 +1645,9 @@ def relative_orientation(left, right=None, *, seeds: str = "five_point", seed=No
             raise ValueError(f"{name} must be an int >= 1, got {v!r}")
     if not isinstance(loo_level, numbers.Real) or not 0 < loo_level < 1:
         raise ValueError(f"loo_level must be in (0, 1), got {loo_level!r}")
+    if leave_one_out not in (None, "auto", "off", False) and n < 7:
+        raise ValueError(f"leave_one_out={leave_one_out!r} needs at least 7 ray pairs, got {n}")
+    n_stage = _sample_stage(sample_size, n)
     # validate weights / sigma / options / scheme once, early, with named errors
     prob = _problem(rays, weights, sigma, sigma_right, options)
     S = _scheme(scheme)
@@ -1047,13 +1660,23 @@ def relative_orientation(left, right=None, *, seeds: str = "five_point", seed=No
         # certainly be reached from some other starting value": true for dense
         # start sets, not for the few five-point solutions.
         opts = dataclasses.replace(opts, abandon_slow=False)
+    # Two stages for large n: every start on a random sample, then the best
+    # minima of the sample on all pairs (memory and time O(starts x sample + n)).
+    sample = None
+    stage_rays, stage_w, stage_s, stage_sr = rays, weights, sigma, sigma_right
+    if n_stage < n:
+        sample = np.sort(gen.choice(n, n_stage, replace=False))
+        stage_rays = RayPairs(rays.left[sample], rays.right[sample])
+        stage_w, stage_s, stage_sr = (_subset_arg(v, sample, n) for v in (weights, sigma, sigma_right))
     kind = seeds
     subsets = None
     n_seed_solutions = 0
     b0 = d0 = None
     note = ""
     if kind == "five_point":
-        subsets, q0, d0 = _five_point_starts(rays, int(n_subsets), gen, five_point_mode)
+        subsets, q0, d0 = _five_point_starts(stage_rays, int(n_subsets), gen, five_point_mode)
+        if sample is not None:
+            subsets = sample[subsets]
         n_seed_solutions = q0.shape[0]
         if n_seed_solutions == 0:
             kind, d0 = "group", None
@@ -1065,44 +1688,75 @@ def relative_orientation(left, right=None, *, seeds: str = "five_point", seed=No
         q0 = groups.random_rotations(int(n_random), rng=gen)
     t1 = time.perf_counter()
 
-    results = refine_many(rays, q0, b0, d=d0, scheme=S.name, weights=weights, sigma=sigma,
-                          sigma_right=sigma_right, options=opts)
+    results = refine_many(stage_rays, q0, b0, d=d0, scheme=S.name, weights=stage_w,
+                          sigma=stage_s, sigma_right=stage_sr, options=opts)
     search = _collect(results, opts, S.name, seed_rec)
+    sample_search = None
+    if sample is not None:
+        sample_search = search
+        mins = list(search.minima)
+        if mins and mins[0].mostly_positive:  # positive minima within twice the least error
+            mins = [m for m in mins if m.mostly_positive and m.error <= 2.0 * mins[0].error]
+        mins = mins[:3]
+        if mins:
+            # the starts are minima of the sample: the weights estimated there are
+            # good, so the unit-weight phase is skipped; none is expendable
+            opts2 = dataclasses.replace(opts, abandon_slow=False, unit_weights_first=False)
+            res2 = refine_many(rays, np.array([m.q for m in mins]), np.array([m.b for m in mins]),
+                               scheme=S.name, weights=weights, sigma=sigma,
+                               sigma_right=sigma_right, options=opts2)
+            search = _collect(res2, opts, S.name, seed_rec)
     best = search.best
     t2 = time.perf_counter()
 
-    loo = None
-    if leave_one_out and best is not None and n >= 7:
-        loo = _leave_one_out(rays, best, scheme=S.name, weights=weights, sigma=sigma,
-                             sigma_right=sigma_right, options=opts, level=loo_level)
+    used = np.ones(n, dtype=bool)
+    code, warns, notes, rot, crit = _assess(rays, prob, best, search, used, n_distinct,
+                                            opts.chi2_level)
+    if code == PURE_ROTATION:
+        best = None
     t3 = time.perf_counter()
 
-    if best is not None:
+    loo = None
+    if method != "off" and best is not None and n >= 7:
+        loo = _run_leave_one_out(method, rays, best, prob, S, weights=weights, sigma=sigma,
+                                 sigma_right=sigma_right, opts=opts, level=loo_level)
+    t4 = time.perf_counter()
+
+    if code is not None:
+        status = code
+    elif best is not None:
         n_pos_exact = sum(m.mostly_positive and m.status == 2 for m in search.minima)
-        status = 1 if (n == 5 and n_pos_exact > 1) else 0
+        status = 1 if (n_distinct == 5 and n_pos_exact > 1) else 0
     else:
         status = -1 if search.n_minima else -2
     msg = ESTIMATE_STATUS[status] + note
-    if status < 0:
+    if status in (-1, -2):
         msg += f" ({search.message})"
+    if notes:
+        msg += "; " + "; ".join(notes)
     if loo is not None and loo.flagged.any():
         msg += f"; leave-one-out flags pair(s) {', '.join(map(str, loo.outliers))}"
     return EstimateResult(
-        best=best, search=search, leave_one_out=loo, success=best is not None, status=status,
-        message=msg, seeds=kind, seed=seed_rec, n=n, n_starts=int(q0.shape[0]),
+        best=best, search=search, leave_one_out=loo, success=best is not None and status >= 0,
+        status=status, message=msg, seeds=kind, seed=seed_rec, n=n, n_starts=int(q0.shape[0]),
         subsets=subsets, n_seed_solutions=int(n_seed_solutions),
-        timings={"seeding": t1 - t0, "refinement": t2 - t1, "leave_one_out": t3 - t2,
-                 "total": t3 - t0},
+        timings={"seeding": t1 - t0, "refinement": t2 - t1, "checks": t3 - t2,
+                 "leave_one_out": t4 - t3, "total": t4 - t0},
+        warnings=tuple(warns), rotation=rot, critical=crit, n_distinct=int(n_distinct),
+        sample_size=None if sample is None else int(n_stage), sample_search=sample_search,
     )
 
 
 def _relative_orientation_robust(t0, rays, *, seeds, seed, scheme, weights, sigma, sigma_right,
                                  leave_one_out, loo_level, options, five_point_mode,
-                                 robust_options) -> EstimateResult:
+                                 robust_options, n_distinct) -> EstimateResult:
     """``relative_orientation(..., robust=True)``: argument checks, :func:`_robust`, the result."""
     n = rays.n
     if n < 6:
         raise ValueError(f"robust=True needs at least 6 ray pairs, got {n}")
+    if n_distinct < 6:
+        raise ValueError(f"robust=True needs at least 6 distinct ray pairs, got {n_distinct} "
+                         f"distinct among {n}")
     if seeds not in SEED_KINDS:
         raise ValueError(f"seeds must be one of {SEED_KINDS}, got {seeds!r}")
     if not isinstance(loo_level, numbers.Real) or not 0 < loo_level < 1:
@@ -1134,14 +1788,23 @@ def _relative_orientation_robust(t0, rays, *, seeds, seed, scheme, weights, sigm
     search = _collect([] if refined is None else [refined], opts, S.name, seed_rec)
     best = search.best
     t2 = time.perf_counter()
-    loo = None
-    if leave_one_out and best is not None and rep.n_inliers >= 7:
-        loo = _leave_one_out(rays, best, scheme=S.name, weights=weights, sigma=sigma,
-                             sigma_right=sigma_right, options=opts, level=loo_level,
-                             used=rep.inliers)
+    check, warns, notes, rot, crit = None, [], [], None, None
+    if code >= 0 and rep.n_inliers >= 5:  # the checks of the answer, on its inliers
+        check, warns, notes, rot, crit = _assess(rays, prob, best, search, rep.inliers,
+                                                 n_distinct, opts.chi2_level)
+        if check == PURE_ROTATION:
+            best = None
     t3 = time.perf_counter()
+    loo = None
+    if leave_one_out != "off" and best is not None and rep.n_inliers >= 7:
+        loo = _run_leave_one_out(leave_one_out, rays, best, prob, S, weights=weights,
+                                 sigma=sigma, sigma_right=sigma_right, opts=opts,
+                                 level=loo_level, used=rep.inliers)
+    t4 = time.perf_counter()
     if code < 0:
         status = code
+    elif check is not None:
+        status = check
     elif best is None:
         status = -1 if search.n_minima else -2
     else:
@@ -1151,13 +1814,16 @@ def _relative_orientation_robust(t0, rays, *, seeds, seed, scheme, weights, sigm
         msg += f" ({search.message})"
     msg += (f"; robust: {rep.n_inliers}/{n} inliers ({100 * rep.inlier_ratio:.1f}%) from "
             f"{rep.n_subsets} subsets")
+    if notes:
+        msg += "; " + "; ".join(notes)
     if loo is not None and loo.flagged.any():
         msg += f"; leave-one-out flags pair(s) {', '.join(map(str, loo.outliers))}"
     return EstimateResult(
-        best=best, search=search, leave_one_out=loo, success=best is not None, status=status,
-        message=msg, seeds="five_point", seed=seed_rec, n=n, n_starts=rep.n_hypotheses,
-        subsets=rep.subsets, n_seed_solutions=rep.n_hypotheses,
+        best=best, search=search, leave_one_out=loo, success=best is not None and status >= 0,
+        status=status, message=msg, seeds="five_point", seed=seed_rec, n=n,
+        n_starts=rep.n_hypotheses, subsets=rep.subsets, n_seed_solutions=rep.n_hypotheses,
         timings={"seeding": t1 - t0, "five_point": t_fp, "refinement": t2 - t1,
-                 "leave_one_out": t3 - t2, "total": t3 - t0},
-        robust=rep,
+                 "checks": t3 - t2, "leave_one_out": t4 - t3, "total": t4 - t0},
+        robust=rep, warnings=tuple(warns), rotation=rot, critical=crit,
+        n_distinct=int(n_distinct),
     )

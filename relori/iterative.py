@@ -135,6 +135,9 @@ STATUS_MESSAGES = {
     -4: "numerical failure: singular normal equations or non-finite values",
 }
 _RUNNING = 99
+# Largest number of (path, pair) elements evaluated at once where a step would
+# otherwise hold p or 4 copies of the (paths x pairs) arrays.
+_CHUNK = 2_000_000
 
 
 # ---------------------------------------------------------------------------
@@ -563,14 +566,22 @@ def _weighted_normal_system(S, prob, q, x, mask, weight_fn, h=1e-6):
     W = weight_fn(q, x, mask)
     sw = np.sqrt(W)
     m, p = q.shape[0], S.n_params
-    # all 2p perturbed points of all paths in one batch: (2, p, m) flattened
+    # the 2p perturbed points of all paths, in blocks of whole perturbations so
+    # that a block holds at most _CHUNK (path, pair) elements (memory O(n), not
+    # O(p n), for large n; the values do not depend on the blocking)
     stp = np.concatenate([h * np.eye(p), -h * np.eye(p)])  # (2p, p)
-    steps = np.repeat(stp[:, None, :], m, axis=1).reshape(-1, p)
-    qr = np.tile(q, (2 * p, 1))
-    xr = np.tile(x, (2 * p, 1))
-    qk, xk = S.apply(qr, xr, steps, prob.opts)
-    swk = np.sqrt(weight_fn(qk, xk, np.tile(mask, (2 * p, 1)))).reshape(2, p, m, -1)
+    n = mask.shape[1]
+    per = max(1, _CHUNK // max(m * n, 1))
+    swk = np.empty((2 * p, m, n))
+    for lo in range(0, 2 * p, per):
+        blk = stp[lo:lo + per]
+        steps = np.repeat(blk[:, None, :], m, axis=1).reshape(-1, p)
+        qk, xk = S.apply(np.tile(q, (len(blk), 1)), np.tile(x, (len(blk), 1)), steps, prob.opts)
+        swk[lo:lo + len(blk)] = np.sqrt(
+            weight_fn(qk, xk, np.tile(mask, (len(blk), 1)))).reshape(len(blk), m, n)
+    swk = swk.reshape(2, p, m, n)
     dsw = np.moveaxis((swk[0] - swk[1]) / (2 * h), 0, -1)  # (m, n, p)
+    del swk
     Jr = sw[:, :, None] * J + e[:, :, None] * dsw
     r = sw * e
     scale = np.sum(W, axis=1) / np.maximum(np.count_nonzero(W, axis=1), 1)
@@ -731,10 +742,11 @@ def _sign_fix(prob, q, b, mask, allow_dual: bool):
     d = sol.d_from_qb(q, b)
     cq = np.stack([q, q, d, d], axis=1)
     cb = np.stack([b, -b, b, -b], axis=1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        ca = closest_approach(prob.rays, cq, cb)
-    pos = ((ca.alpha > 0) & (ca.beta > 0)) * mask[:, None, :]
-    counts = pos.sum(axis=-1)
+    counts = np.empty(cq.shape[:2], dtype=int)
+    for j in range(4):  # one candidate at a time: memory O(m n), not O(4 m n)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ca = closest_approach(prob.rays, cq[:, j], cb[:, j])
+        counts[:, j] = np.sum(((ca.alpha > 0) & (ca.beta > 0)) & (mask > 0), axis=-1)
     if not allow_dual:
         counts[:, 2:] = -1
     choice = np.argmax(counts, axis=1)  # ties: keep the current solution

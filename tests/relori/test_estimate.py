@@ -263,7 +263,7 @@ def test_result_delegation_json_and_summary():
     assert d["best"]["q"] == res.q.tolist() and d["seed"] == 3
     text = str(res)
     assert "EstimateResult" in text and "leave-one-out" in text
-    assert set(res.timings) == {"seeding", "refinement", "leave_one_out", "total"}
+    assert set(res.timings) == {"seeding", "refinement", "checks", "leave_one_out", "total"}
 
 
 def test_same_seed_same_result():
@@ -279,8 +279,11 @@ def test_same_seed_same_result():
 def test_no_positive_minimum_is_a_failure_not_an_answer():
     left = random_rays(8, rng=4).left
     res = est.relative_orientation(left, left.copy(), seeds="group", seed=0)  # no parallax
-    assert not res.success and res.status in (-1, -2)
-    assert res.best is None and res.q is None and res.E is None
+    # Identical rays are a pure rotation (the identity): formerly "no positive minimum"
+    # (status -1/-2) without a rotation, now status -5 with the rotation and no baseline.
+    assert not res.success and res.status == -5
+    assert res.best is None and res.b is None and res.E is None
+    assert quat.angle_between(res.q, [1.0, 0.0, 0.0, 0.0]) <= 16 * EPS  # eigenvector, gap ~ n
     assert res.leave_one_out is None
     assert "EstimateResult" in str(res)
     json.dumps(res.to_dict())
