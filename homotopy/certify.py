@@ -51,6 +51,11 @@ Consequences drawn from the bounds (all comparisons exact):
   ``Re x`` but not that it is the root of ``x``, and it needs no second
   certification.
 
+No decision depends on a floating-point precision: mpmath points are read
+as the exact binary rationals they are, and no mpmath context (in particular
+not the global ``mpmath.mp``) is used, so :func:`certify` may be called from
+several threads at once.
+
 With an upper bound on the number of isolated roots (a Bezout number), a set
 of certified, pairwise distinct points whose size equals the bound is a
 proof that the solution set is complete: :meth:`CertificationResult.proves_complete`.
@@ -73,12 +78,11 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 from math import factorial, isqrt
 
-import mpmath
 import numpy as np
 
 from .polish import (_as_points, _check_system, _Evaluator, _ExactEvaluator,
                      _gaussian_from_complex, _gaussian_from_mp, _gaussian_matmul, _is_mp,
-                     _squared_norm)
+                     _mp_isfinite, _squared_norm)
 from .system import PolynomialSystem
 
 __all__ = ["ALPHA0", "REAL", "NON_REAL", "UNKNOWN", "CertificationResult", "certify"]
@@ -449,7 +453,7 @@ def certify(system: PolynomialSystem, x, *, coefficients=None, patches=None,
 def _exact_point(row):
     """Exact Gaussian dyadic coordinates of one point (doubles or mpmath numbers)."""
     if any(_is_mp(v) for v in row):
-        if not all(mpmath.isfinite(v) for v in row):
+        if not all(_mp_isfinite(v) for v in row):
             return None
         return _gaussian_from_mp(row)
     return _gaussian_from_complex(np.asarray(row, dtype=np.complex128))

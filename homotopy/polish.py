@@ -19,9 +19,11 @@ Two refiners:
   over points.  The solver calls it on every endpoint; it returns the refined
   points, their residuals and the Jacobian condition numbers.
 * :func:`polish` -- Newton's method in mpmath to a requested number of
-  correct digits.  The precision is raised locally with
-  ``mpmath.workdps`` (the global ``mpmath.mp.dps`` is never touched).  The
-  iterates are mpmath numbers rounded to the working precision; ``G`` (and
+  correct digits.  The working precision belongs to the call: it is set in
+  a private ``mpmath.MPContext`` (see :func:`_mp_context`), never in the
+  global ``mpmath.mp``, so calls from several threads do not disturb each
+  other or the caller's precision.  The iterates are mpmath numbers rounded
+  to the working precision; ``G`` (and
   ``J`` when needed) is evaluated *exactly* at them with Python integers
   (an mpmath number is a binary rational), so residuals carry no rounding
   error.  Each step solves ``J dx = -G`` by iterative refinement
@@ -53,11 +55,14 @@ needed by a Newton step).
 from __future__ import annotations
 
 import math
+import queue
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import NamedTuple
 
 import mpmath
 import numpy as np
+from mpmath.libmp import finf, fnan, fninf, from_float
 
 from .system import PolynomialSystem
 
@@ -108,8 +113,62 @@ def _check_system(system, coefficients, patches, *, instance_axes=False):
     return coef, A
 
 
+# ----------------------------------------------------------------------------- mpmath contexts
+# mpmath's module-level functions and ``mpmath.mpf``/``mpmath.mpc`` work in the one
+# global context ``mpmath.mp``; ``mpmath.workdps`` changes its precision for everyone
+# (other threads included) while it is active.  Here every computation runs in a
+# private context, taken from a pool (creating one costs about 2 ms) for the duration
+# of a call and returned afterwards; the numbers handed back to the caller are
+# re-wrapped, bit for bit, as numbers of the global context, so nothing that leaves
+# this module refers to a pooled context whose precision a later call changes.
+_CONTEXTS = queue.SimpleQueue()         # idle private contexts (thread-safe, unbounded)
+
+
+@contextmanager
+def _mp_context(dps: int):
+    """A private ``mpmath.MPContext`` at ``dps`` decimal digits, for one caller at a time.
+
+    The context is exclusive to the ``with`` block (taken from the pool or
+    created, and put back on exit), so concurrent callers never share one.
+    ``ctx.dps = dps`` gives the same binary precision as ``mpmath.workdps(dps)``.
+    """
+    try:
+        ctx = _CONTEXTS.get_nowait()
+    except queue.Empty:
+        ctx = mpmath.MPContext()
+    try:
+        ctx.dps = dps
+        yield ctx
+    finally:
+        _CONTEXTS.put(ctx)
+
+
 def _is_mp(v) -> bool:
-    return isinstance(v, (mpmath.mpf, mpmath.mpc))
+    """An mpmath real or complex number of any context (the global one or a private one)."""
+    return hasattr(v, "_mpf_") or hasattr(v, "_mpc_")
+
+
+def _mp_parts(v):
+    """The exact raw ``(re, im)`` mpf tuples of an mpmath number (any context) or a Python number."""
+    if hasattr(v, "_mpc_"):
+        return v._mpc_
+    if hasattr(v, "_mpf_"):
+        return v._mpf_, from_float(0.0)
+    z = complex(v)
+    return from_float(z.real), from_float(z.imag)
+
+
+_NON_FINITE = (finf, fninf, fnan)
+
+
+def _mp_isfinite(v) -> bool:
+    """Finite real and imaginary part (exact, independent of any precision)."""
+    return not any(t in _NON_FINITE for t in _mp_parts(v))
+
+
+def _to_global(v):
+    """``v`` (an mpc of any context) as a ``mpmath.mpc`` of the global context, bit for bit."""
+    return mpmath.mp.make_mpc(_mp_parts(v))
 
 
 def _as_points(x, n):
@@ -317,12 +376,10 @@ def _gaussian_from_complex(z):
 
 
 def _gaussian_from_mp(x):
-    """Exact Gaussian dyadic ``(re, im, s)`` of a sequence of finite mpmath numbers."""
+    """Exact Gaussian dyadic ``(re, im, s)`` of a sequence of finite mpmath (or Python) numbers."""
     parts = []
     for v in x:
-        if not isinstance(v, mpmath.mpc):
-            v = mpmath.mpc(v)
-        parts.extend(v._mpc_)
+        parts.extend(_mp_parts(v))
     exps = [e for sign, man, e, bc in parts if man]
     s = max(0, -min(exps)) if exps else 0
     ints = [(-man if sign else man) << (e + s) if man else 0 for sign, man, e, bc in parts]
@@ -331,10 +388,10 @@ def _gaussian_from_mp(x):
     return arr[0::2], arr[1::2], s
 
 
-def _gaussian_to_mp(re, im, s):
-    """List of mpc (rounded to the working precision) from a Gaussian dyadic vector."""
-    mpf = mpmath.mpf
-    return [mpmath.mpc(mpf((int(a), -s)), mpf((int(b), -s))) for a, b in zip(re, im)]
+def _gaussian_to_mp(ctx, re, im, s):
+    """List of ``ctx.mpc`` (rounded to the precision of ``ctx``) from a Gaussian dyadic vector."""
+    mpf = ctx.mpf
+    return [ctx.mpc(mpf((int(a), -s)), mpf((int(b), -s))) for a, b in zip(re, im)]
 
 
 def _gaussian_to_complex(re, im, s):
@@ -471,8 +528,8 @@ class _ExactEvaluator:
                 np.concatenate([_shift(Ji, s - sf), _shift(self.ai, s - self.sa)]), s)
 
 
-def _mp_norm(v):
-    return max((abs(t) for t in v), default=mpmath.mpf(0))
+def _mp_norm(ctx, v):
+    return max((abs(t) for t in v), default=ctx.mpf(0))
 
 
 @dataclass
@@ -482,7 +539,9 @@ class PolishResult:
     Attributes
     ----------
     x : list of tuple of mpmath.mpc
-        Refined points at the working precision (``x[b][j]``).
+        Refined points at the working precision (``x[b][j]``), numbers of
+        the global context ``mpmath.mp`` (arithmetic on them follows the
+        caller's precision, as for any ``mpmath.mpc``).
     x_complex : ndarray of complex, shape (B, n)
         The same rounded to complex128.
     residual : ndarray of float, shape (B,)
@@ -563,14 +622,17 @@ def polish(system: PolynomialSystem, x, *, coefficients=None, patches=None,
     Notes
     -----
     The working precision is ``digits + 10 + log10(cond J)`` decimal digits
-    (``cond J`` at the starting point, the extra capped at 40), set with
-    ``mpmath.workdps`` around each point's iteration.  ``G`` is evaluated
+    (``cond J`` at the starting point, the extra capped at 40), set in a
+    private mpmath context for each point's iteration: the global
+    ``mpmath.mp`` is neither read nor changed, so concurrent calls from
+    several threads are independent (and give the results of serial calls,
+    bit for bit).  ``G`` is evaluated
     exactly at the iterate.  ``J dx = -G`` is solved by iterative refinement
     with the double-precision inverse ``Y`` of ``J`` as preconditioner: the
     first guess ``dx = -Y G`` is accurate to about ``cond(J) * 2^-53``
     relative to ``||dx||``; only when that is not below the tolerance is
     ``J`` evaluated exactly and the exact residual ``-G - J dx`` corrected
-    (``mpmath.lu_solve`` takes over if the correction does not contract, or
+    (mpmath's ``lu_solve`` takes over if the correction does not contract, or
     if ``J`` is numerically singular in double precision).
 
     Examples
@@ -613,14 +675,14 @@ def polish(system: PolynomialSystem, x, *, coefficients=None, patches=None,
         guard = 10 + (int(min(max(math.ceil(math.log10(c)), 0), 40)) if np.isfinite(c) else 40)
         wp = digits + guard
         prec[b] = wp
-        with mpmath.workdps(wp):
-            xb, s, k, ok = _newton_mp(ev, ex, rows[b], digits, wp, max_iterations)
-            if all(mpmath.isfinite(v) for v in xb):
-                Gr, Gi, sg = ex.values(_gaussian_from_mp(xb))
-                residual[b] = float(np.abs(_gaussian_to_complex(Gr, Gi, sg)).max())
-            out_x.append(tuple(xb))
-            out_c[b] = [complex(v) for v in xb]
-        error[b] = float(s) if s is not None and mpmath.isfinite(s) else np.inf
+        with _mp_context(wp) as ctx:
+            xb, s, k, ok = _newton_mp(ctx, ev, ex, rows[b], digits, wp, max_iterations)
+        if all(_mp_isfinite(v) for v in xb):
+            Gr, Gi, sg = ex.values(_gaussian_from_mp(xb))
+            residual[b] = float(np.abs(_gaussian_to_complex(Gr, Gi, sg)).max())
+        out_x.append(tuple(_to_global(v) for v in xb))
+        out_c[b] = [complex(v) for v in xb]
+        error[b] = float(s) if s is not None and _mp_isfinite(s) else np.inf
         iters[b] = k
         conv[b] = ok
     return PolishResult(x=out_x, x_complex=out_c, residual=residual, error_estimate=error,
@@ -638,19 +700,19 @@ def _float_inverse(ev, xc):
     return np.linalg.inv(J), cond
 
 
-def _newton_mp(ev, ex, x0, digits, wp, max_iterations):
-    """Newton's method at the current mpmath precision ``wp`` for one point.
+def _newton_mp(ctx, ev, ex, x0, digits, wp, max_iterations):
+    """Newton's method in the mpmath context ``ctx`` (precision ``wp`` digits) for one point.
 
     ``G`` (and, when needed, ``J``) are evaluated exactly at the mpmath
     iterate; the update ``x + dx`` is rounded to the working precision.
-    Returns ``(x, last_step_norm, iterations, converged)``.
+    Returns ``(x, last_step_norm, iterations, converged)`` (``ctx`` numbers).
     """
-    mpf = mpmath.mpf
-    x = [mpmath.mpc(v) for v in x0]
-    if not all(mpmath.isfinite(v) for v in x):
+    mpf = ctx.mpf
+    x = [ctx.mpc(v) for v in x0]
+    if not all(_mp_isfinite(v) for v in x):
         return x, None, 0, False
     ten = mpf(10)
-    scale = max(mpf(1), _mp_norm(x))
+    scale = max(mpf(1), _mp_norm(ctx, x))
     tol = ten ** (-digits) * scale
     Y, cond, last = None, np.inf, None
     steps = []
@@ -662,20 +724,20 @@ def _newton_mp(ev, ex, x0, digits, wp, max_iterations):
         if Y is None or last is None or last > 1e-10 * scale:
             Y, cond = _float_inverse(ev, xc)
         if Y is None:                                   # J numerically singular in double
-            dx = _lu_step(ex.jacobian(X, V), G)
+            dx = _lu_step(ctx, ex.jacobian(X, V), G)
         else:
             dxc = -(Y @ _gaussian_to_complex(*G))
             if not np.isfinite(dxc).all():
                 dx = None
             elif np.abs(dxc).max() * cond * 8 * _EPS > tol * mpf("1e-3"):
                 # the double-precision solve is not accurate enough: refine with exact J
-                dx = _refine_step(ex.jacobian(X, V), Y, G, dxc, tol)
+                dx = _refine_step(ctx, ex.jacobian(X, V), Y, G, dxc, tol)
             else:
-                dx = [mpmath.mpc(v) for v in dxc]
+                dx = [ctx.mpc(v) for v in dxc]
         if dx is None:
             return x, (steps[-1] if steps else None), k, False
-        s = _mp_norm(dx)
-        if not mpmath.isfinite(s):
+        s = _mp_norm(ctx, dx)
+        if not _mp_isfinite(s):
             return x, (steps[-1] if steps else None), k, False
         x = [a + d for a, d in zip(x, dx)]
         steps.append(s)
@@ -683,30 +745,30 @@ def _newton_mp(ev, ex, x0, digits, wp, max_iterations):
         floor = ten ** (-wp) * scale * 100 * (cond if np.isfinite(cond) else 1e16)
         if s <= tol and (s <= floor or (k >= 2 and s <= steps[-2] / 100)):
             return x, s, k, True
-        scale = max(mpf(1), _mp_norm(x))
+        scale = max(mpf(1), _mp_norm(ctx, x))
         tol = ten ** (-digits) * scale
     return x, steps[-1], max_iterations, False
 
 
-def _lu_step(J, G):
-    """``dx = -J^{-1} G`` by ``mpmath.lu_solve`` (None if J is singular)."""
+def _lu_step(ctx, J, G):
+    """``dx = -J^{-1} G`` by ``ctx.lu_solve`` (None if J is singular)."""
     Jr, Ji, sj = J
     Gr, Gi, sg = G
     n = len(Gr)
-    Jm = mpmath.matrix(n, n)
+    Jm = ctx.matrix(n, n)
     for i in range(n):
-        Jm[i, :] = mpmath.matrix([_gaussian_to_mp(Jr[i], Ji[i], sj)])
-    negG = mpmath.matrix([-v for v in _gaussian_to_mp(Gr, Gi, sg)])
+        Jm[i, :] = ctx.matrix([_gaussian_to_mp(ctx, Jr[i], Ji[i], sj)])
+    negG = ctx.matrix([-v for v in _gaussian_to_mp(ctx, Gr, Gi, sg)])
     try:
-        dx = mpmath.lu_solve(Jm, negG)
+        dx = ctx.lu_solve(Jm, negG)
     except ZeroDivisionError:
         return None
     return [dx[i] for i in range(n)]
 
 
-def _refine_step(J, Y, G, dxc, tol):
+def _refine_step(ctx, J, Y, G, dxc, tol):
     """Iterative refinement of ``J dx = -G`` (exact residuals, approximate inverse ``Y``)."""
-    dx = [mpmath.mpc(v) for v in dxc]
+    dx = [ctx.mpc(v) for v in dxc]
     last = None
     for _ in range(12):
         Jdx = _gaussian_matmul(J, _gaussian_from_mp(dx))
@@ -714,11 +776,11 @@ def _refine_step(J, Y, G, dxc, tol):
         corr = Y @ _gaussian_to_complex(Rr, Ri, sr)
         if not np.isfinite(corr).all():
             return None
-        dx = [a + mpmath.mpc(v) for a, v in zip(dx, corr)]
+        dx = [a + ctx.mpc(v) for a, v in zip(dx, corr)]
         c = float(np.abs(corr).max())
-        if c <= tol * 1e-3 or c <= mpmath.eps * _mp_norm(dx):
+        if c <= tol * 1e-3 or c <= ctx.eps * _mp_norm(ctx, dx):
             return dx
         if last is not None and c > last / 4:            # not contracting: direct solve
-            return _lu_step(J, G)
+            return _lu_step(ctx, J, G)
         last = c
     return dx
