@@ -104,9 +104,10 @@ def parse_system(equations, variables, *, parameters=(), groups=None) -> Polynom
         or ``lhs = rhs`` (meaning ``lhs - rhs = 0``), in the grammar of
         :mod:`homotopy.parse`.  A single string may hold several equations
         separated by ``;`` or newlines (blank pieces are skipped).  A sympy
-        expression (``sympy.Expr``, ``sympy.Eq`` or ``sympy.Poly``) is read
-        through ``sympy.Poly``; sympy is imported only then, and is no
-        dependency otherwise.
+        expression (``sympy.Expr``, ``sympy.Eq`` or ``sympy.Poly``, or an
+        object sympy converts, with ``_sympy_``) is read through
+        ``sympy.Poly``; sympy is imported only then, and is no dependency
+        otherwise.
     variables : str or sequence of str
         Variable names, in the order of the system's columns: a sequence of
         names (sympy Symbols are taken by name) or one string ``"x, y"``
@@ -595,10 +596,17 @@ def _prefix(k, item) -> str:
 # ----------------------------------------------------------------------------- sympy route
 def _from_sympy(item, k, index, var_names, par_names) -> dict:
     """The exact polynomial of a sympy expression, in the text route's representation."""
-    if not type(item).__module__.startswith("sympy"):
+    if not (type(item).__module__.startswith("sympy") or hasattr(item, "_sympy_")
+            or hasattr(item, "as_poly")):
         raise ValueError(f"equations[{k}] must be a string or a sympy expression, "
                          f"got {type(item).__name__}")
     import sympy
+    if not isinstance(item, sympy.Basic):          # e.g. a symengine expression
+        try:
+            item = sympy.sympify(item)
+        except (sympy.SympifyError, TypeError, ValueError) as e:
+            raise ValueError(f"equations[{k}]: a {type(item).__name__} that sympy cannot "
+                             f"convert: {e}") from None
     if isinstance(item, sympy.Equality):
         expr = item.lhs - item.rhs
     elif isinstance(item, sympy.Poly):

@@ -286,6 +286,12 @@ def test_sympy_gives_identical_systems():
     g = parse_system(symbolic, [x, y, z], parameters=[a], groups=groups)
     assert system_arrays(f) == system_arrays(g)
 
+    class Convertible:                                    # like a symengine expression
+        def _sympy_(self):
+            return y * z - 2
+    h = parse_system(symbolic[:3] + [Convertible()], [x, y, z], parameters=[a], groups=groups)
+    assert system_arrays(h) == system_arrays(f)
+
 
 @pytest.mark.parametrize("make, words", [
     (lambda sp, x, y, a: [x + sp.Symbol("w"), y], r"unknown name 'w'"),
