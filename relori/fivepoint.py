@@ -71,7 +71,7 @@ from homotopy.tracker import FAST, aligned_basis, endpoint_report
 from homotopy.start import StartSystem, linear_product_start_system, normalize_to_patches, _expand_products
 
 from . import coplanarity, quaternion as quat, solutions as sol
-from .rays import RayPairs
+from .rays import RayPairs, _finite_real, _is_unit, _unit_rays
 
 __all__ = ["five_point_system", "bq_system", "solve_five_point", "solve_five_point_batch",
            "FivePointResult", "MODES"]
@@ -207,30 +207,50 @@ def _check_rays(rays) -> RayPairs:
 
 
 def _as_ray_arrays(left, right):
-    """Validate (5, 3) or (N, 5, 3) ray arrays; returns unit rays (N, 5, 3) and batch flag."""
+    """Validate (5, 3) or (N, 5, 3) ray arrays; returns unit rays (N, 5, 3) and batch flag.
+
+    Batched rays are checked like :class:`~relori.rays.RayPairs` (real,
+    finite, non-zero; messages name ``left`` or ``right`` and the ray) and
+    scaled to unit length by the same function, so an instance of a batch
+    is solved from exactly the rays :func:`solve_five_point` would use, for
+    any lengths from about 1e-300 to 1e300.  ``N = 0`` is allowed (an empty
+    batch; an empty list counts as one).
+    """
     if isinstance(left, RayPairs) and right is None:
         rays = _check_rays(left)
         return rays.left[None], rays.right[None], False
-    L = np.asarray(left, dtype=np.float64) if not isinstance(left, RayPairs) else left.left
-    R = np.asarray(right, dtype=np.float64) if not isinstance(right, RayPairs) else right.right
+    if right is None:
+        raise ValueError("right: required unless left is a RayPairs")
+    L = left.left if isinstance(left, RayPairs) else _finite_real(left, "left")
+    R = right.right if isinstance(right, RayPairs) else _finite_real(right, "right")
     if L.ndim == 2:
         rays = _check_rays(RayPairs(L, R))
         return rays.left[None], rays.right[None], False
     for name, X in (("left", L), ("right", R)):
+        if X.shape == (0,):                                  # [] : an empty batch
+            X = X.reshape(0, 5, 3)
         if X.ndim != 3 or X.shape[1:] != (5, 3):
             raise ValueError(f"{name} must have shape (5, 3) or (N, 5, 3), got {X.shape}")
+        if name == "left":
+            L = X
+        else:
+            R = X
     if L.shape != R.shape:
         raise ValueError(f"left and right must have the same shape, got {L.shape} and {R.shape}")
+    out = []
     for name, X in (("left", L), ("right", R)):
-        if not np.isfinite(X).all():
-            raise ValueError(f"{name} contains NaN or infinite values")
-        nrm = np.linalg.norm(X, axis=-1)
-        if (nrm == 0).any():
-            i = np.argwhere(nrm == 0)[0]
-            raise ValueError(f"{name}[{i[0]}, {i[1]}] is a zero ray")
-    L = L / np.linalg.norm(L, axis=-1, keepdims=True)
-    R = R / np.linalg.norm(R, axis=-1, keepdims=True)
-    return L, R, True
+        unit = _is_unit(X)
+        if not unit.all():                                   # NaN, inf, zero or not unit
+            bad = ~np.isfinite(X).all(axis=-1)
+            if bad.any():
+                i = np.argwhere(bad)[0]
+                raise ValueError(f"{name}[{i[0]}, {i[1]}] contains NaN or inf")
+            zero = ~(X != 0).any(axis=-1)
+            if zero.any():
+                i = np.argwhere(zero)[0]
+                raise ValueError(f"{name}[{i[0]}, {i[1]}] is a zero ray")
+        out.append(_unit_rays(X, unit))
+    return out[0], out[1], True
 
 
 # --------------------------------------------------------------------------- setup
@@ -242,6 +262,13 @@ class _Setup:
     roots: np.ndarray          # (P, 8) tracked start roots
     symmetric: bool            # only one path of each swap pair is tracked
     quality: np.ndarray = None # coefficients of the equations M_i / |M_i|, q.d / 2 (N, 84)
+
+
+def _frozen(*arrays):
+    """Mark arrays read-only (the values of module-level caches, shared by every thread)."""
+    for a in arrays:
+        a.flags.writeable = False
+    return arrays[0] if len(arrays) == 1 else arrays
 
 
 def _swap(X):
@@ -266,7 +293,7 @@ def _upper_maps():
     pos = {uv: k for k, uv in enumerate(iu)}
     expand = np.array([pos[(min(u, v), max(u, v))] for u in range(4) for v in range(4)])
     weight = np.array([1.0 if u == v else 2.0 for u, v in iu])
-    return B10, expand, weight
+    return _frozen(B10, expand, weight)
 
 
 def _normalized_equations(p):
@@ -342,7 +369,7 @@ def _start_instance():
         [float.fromhex(v) for v in s.BASIS_IM])).reshape(16, 5)
     X = (np.array([float.fromhex(v) for v in s.ROOTS_RE]) + 1j * np.array(
         [float.fromhex(v) for v in s.ROOTS_IM])).reshape(20, 8)
-    return B0, X, np.array(s.REPRESENTATIVES)
+    return _frozen(B0, X, np.array(s.REPRESENTATIVES))
 
 
 def _aligned_basis(M, B0):
@@ -379,7 +406,7 @@ def _start_coefficients():
     b = np.empty((1, 84), dtype=np.complex128)
     b[0, :80] = B0.T.reshape(80)
     b[0, 80:] = 0.5
-    return b
+    return _frozen(b)
 
 
 def _parameter_setup(quality) -> _Setup:
@@ -514,7 +541,8 @@ class FivePointResult:
         True when certification proved 20 distinct roots (the whole
         solution set); None without certification.
     status, message : str
-        ``"ok"`` when 20 distinct non-singular solutions were found;
+        ``"ok"`` when 20 distinct non-singular solutions were found (and,
+        with ``digits``, every one polished to that many digits);
         ``"degenerate"`` otherwise, with the reason in ``message``.
     mode, seed, timings
     """
@@ -594,6 +622,9 @@ class FivePointResult:
             why.append(f"{self.jumps_detected - self.jumps_repaired} path jumps not repaired")
         if self.n_failed:
             why.append(f"{self.n_failed} paths failed")
+        if self.polished is not None and not self.polished.all_converged:
+            why.append(f"{self.polished.n_points - self.polished.n_converged} solutions not "
+                       f"polished to {self.digits} digits")
         return "; ".join(why)
 
     def real_solutions(self):
@@ -713,8 +744,11 @@ def solve_five_point_batch(left, right=None, *, seed=None, mode: str = "paramete
     Parameters
     ----------
     left, right : array_like (N, 5, 3)
-        Ray directions (any non-zero length) per instance; a single (5, 3)
-        pair or a :class:`~relori.rays.RayPairs` is accepted too.
+        Real ray directions per instance, of any non-zero finite length
+        (each is scaled to unit length as :class:`~relori.rays.RayPairs`
+        does, so lengths from about 1e-300 to 1e300 give the solutions of
+        the unit rays); a single (5, 3) pair or a :class:`~relori.rays.RayPairs`
+        is accepted too.  ``N = 0`` (or empty lists) is an empty batch.
     seed, mode, certify, digits, options, real_tol, threads
         As in :func:`solve_five_point`.
     chunk_size : int
@@ -724,7 +758,16 @@ def solve_five_point_batch(left, right=None, *, seed=None, mode: str = "paramete
     Returns
     -------
     list of FivePointResult
-        One per instance (a single result for unbatched input).
+        One per instance (a single result for unbatched input; an empty list
+        for an empty batch).
+
+    Raises
+    ------
+    ValueError
+        Naming the argument: rays that are complex, not of shape (N, 5, 3)
+        (or (5, 3)), of different shapes, not finite or zero (with the
+        index of the first such ray); a bad ``mode``, ``digits``,
+        ``chunk_size``, ``threads`` or ``options``.
 
     Examples
     --------
@@ -748,6 +791,8 @@ def solve_five_point_batch(left, right=None, *, seed=None, mode: str = "paramete
         raise ValueError(f"options must be a homotopy.SolverOptions, got {type(options).__name__}")
     if threads is not None and threads != options.threads:
         options = _with_threads(options, int(threads))
+    if len(L) == 0:
+        return []
     p = _parameters(L, Rr)
     outs = []
     t_setup = 0.0
@@ -807,7 +852,14 @@ def solve_five_point(left, right=None, *, seed=None, mode: str = "parameter", ce
     Raises
     ------
     ValueError
-        If the input is not five finite non-zero ray pairs.
+        Naming the argument if the input is not five real, finite, non-zero
+        ray pairs (complex rays are refused, not cast), or an option is bad.
+
+    Notes
+    -----
+    Thread-safe: no global state is read or changed (the mpmath polishing
+    of ``digits`` works in a private mpmath context), so calls from several
+    threads give the results of serial calls.
 
     Conventions
     -----------
@@ -831,9 +883,9 @@ def solve_five_point(left, right=None, *, seed=None, mode: str = "parameter", ce
     """
     if isinstance(left, RayPairs) and right is None:
         _check_rays(left)
-    else:
-        L = np.asarray(left, dtype=np.float64) if not isinstance(left, RayPairs) else left
-        if not isinstance(L, RayPairs) and L.ndim != 2:
+    elif not isinstance(left, RayPairs):
+        L = _finite_real(left, "left")
+        if L.ndim != 2:
             raise ValueError(f"left must have shape (5, 3), got {L.shape}; "
                              "use solve_five_point_batch for batches")
     return solve_five_point_batch(left, right, seed=seed, mode=mode, certify=certify,
@@ -861,7 +913,7 @@ def _quadratic_forms():
         for j in range(4):
             C[i, j] = 0.5 * (Rq(I4[i] + I4[j]) - Rq(I4[i]) - Rq(I4[j])) if i != j else Rq(I4[i])
             D[i, j] = quat.multiply(I4[i], quat.conjugate(I4[j]))[1:]
-    return C.reshape(16, 9), D.reshape(16, 3)
+    return _frozen(C.reshape(16, 9), D.reshape(16, 3))
 
 
 @lru_cache(maxsize=None)
@@ -1018,7 +1070,7 @@ def _half_turn_partners(N, P):
 @lru_cache(maxsize=64)
 def _rows(N, P):
     """Index arrays selecting one entry per (instance, path) (fancy indexing, cached)."""
-    return (np.arange(N)[:, None], np.arange(P)[None, :])
+    return _frozen(np.arange(N)[:, None], np.arange(P)[None, :])
 
 
 @lru_cache(maxsize=None)
@@ -1029,7 +1081,7 @@ def _basis_matrices() -> np.ndarray:
     for a in range(3):
         for b in range(3):
             B[a, b] = coplanarity.bilinear_matrices(RayPairs(E3[a][None], E3[b][None]))[0]
-    return B
+    return _frozen(B)
 
 
 def _real_patches(X, n_candidates: int = 64):

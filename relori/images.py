@@ -370,7 +370,8 @@ def disparity_correspondences(disparity, K_left, K_right=None, *, n=None, rng=No
         Disparity of the left image, in pixels; ``inf`` (or NaN) where
         unknown.
     K_left : array_like, shape (3, 3)
-        Intrinsic matrix of the left camera.
+        Intrinsic matrix of the left camera, ``[[fx, s, cx], [0, fy, cy],
+        [0, 0, 1]]`` with positive focal lengths ``fx, fy``.
     K_right : array_like, shape (3, 3), optional
         Of the right camera (default ``K_left``).
     n : int, optional
@@ -392,7 +393,9 @@ def disparity_correspondences(disparity, K_left, K_right=None, *, n=None, rng=No
     ValueError
         Naming the argument: ``disparity`` not a real (H, W) array, ``mask``
         of another shape, ``n`` not a positive int or larger than the number
-        of valid pixels, no valid pixel, bad ``K``.
+        of valid pixels, no valid pixel, bad ``K`` (not a finite real
+        upper-triangular 3x3 matrix, a focal length that is not positive,
+        singular).
 
     Notes
     -----
@@ -506,7 +509,8 @@ def match_features(left_image, right_image, K_left, K_right=None, *, ratio: floa
     left_image, right_image : array_like, shape (H, W) or (H, W, 3)
         Grey or colour images (uint8 or float in [0, 1]).
     K_left : array_like, shape (3, 3)
-        Intrinsic matrix of the left camera.
+        Intrinsic matrix of the left camera, ``[[fx, s, cx], [0, fy, cy],
+        [0, 0, 1]]`` with positive focal lengths ``fx, fy``.
     K_right : array_like, shape (3, 3), optional
         Of the right camera (default ``K_left``).
     ratio : float, default 0.8
@@ -530,7 +534,8 @@ def match_features(left_image, right_image, K_left, K_right=None, *, ratio: floa
         Without scikit-image (the ``images`` extra).
     ValueError
         Naming the argument: images not 2-D grey or RGB, ``ratio`` not in
-        ``(0, 1]``, fewer than one match, bad ``K``.
+        ``(0, 1]``, fewer than one match, bad ``K`` (as in
+        :func:`disparity_correspondences`).
 
     Notes
     -----

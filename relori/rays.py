@@ -79,6 +79,32 @@ def _rows(mask: np.ndarray, limit: int = 5) -> str:
 _UNIT_TOL = 8 * np.finfo(float).eps     # |r . r - 1| of a ray kept as it is
 
 
+def _is_unit(a: np.ndarray) -> np.ndarray:
+    """Per ray (last axis), ``|r . r - 1| <= _UNIT_TOL`` (False for NaN, inf and zero rays)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        return np.abs(np.einsum("...i,...i->...", a, a) - 1.0) <= _UNIT_TOL
+
+
+def _unit_rays(a: np.ndarray, unit: np.ndarray = None) -> np.ndarray:
+    """Finite non-zero rays (last axis, any leading shape) scaled to unit length.
+
+    Rays already unit to a few ulp (``unit``, default :func:`_is_unit`) are kept
+    bit for bit, so that re-validating stored rays (subset, from_dict) is exact
+    and idempotent.  The others are divided by their largest component before
+    the norm is taken, so that lengths from about ``1e-300`` to ``1e300`` neither
+    underflow nor overflow: a ray and any positive multiple of it give the same
+    unit ray to a few ulp.  Used by :class:`RayPairs` and the batched five-point
+    solver alike, so a batch sees exactly the rays the single solver sees.
+    """
+    if unit is None:
+        unit = _is_unit(a)
+    if unit.all():
+        return a
+    s = a / np.max(np.abs(a), axis=-1, keepdims=True)  # no under/overflow in the norm
+    s = s / np.linalg.norm(s, axis=-1, keepdims=True)
+    return np.where(unit[..., None], a, s)
+
+
 def _validate_rays(x, name: str) -> np.ndarray:
     """Return a read-only (n, 3) float64 array of unit vectors, or raise."""
     a = _finite_real(x, name)
@@ -88,32 +114,45 @@ def _validate_rays(x, name: str) -> np.ndarray:
         raise ValueError(f"{name} must contain at least one ray, got n = 0")
     # the common case, rays already unit to a few ulp (NaN, inf and zero rays fail this test
     # and get the checks below): kept bit for bit
-    if (np.abs(np.einsum("ij,ij->i", a, a) - 1.0) <= _UNIT_TOL).all():
+    unit = _is_unit(a)
+    if unit.all():
         a.setflags(write=False)
         return a
     bad = ~np.all(np.isfinite(a), axis=1)
     if np.any(bad):
         raise ValueError(f"{name} contains NaN or inf in {_rows(bad)}")
-    scale = np.max(np.abs(a), axis=1)
-    zero = scale == 0
+    zero = ~np.any(a != 0, axis=1)
     if np.any(zero):
         raise ValueError(f"{name} contains zero-length rays in {_rows(zero)}")
-    s = a / scale[:, None]  # no under/overflow in the norm
-    s = s / np.linalg.norm(s, axis=1, keepdims=True)
-    # Rays that are already unit (to a few ulp) are kept bit for bit, so that
-    # re-validating stored rays (subset, from_dict) is exact and idempotent.
-    unit = np.abs(np.einsum("ij,ij->i", a, a) - 1.0) <= _UNIT_TOL
-    a = np.where(unit[:, None], a, s)
+    a = _unit_rays(a, unit)
     a.setflags(write=False)
     return a
 
 
 def _validate_K(K, name: str) -> np.ndarray:
+    """A pinhole intrinsic matrix ``[[fx, s, cx], [0, fy, cy], [0, 0, w]]``, ``fx, fy, w > 0``.
+
+    The focal lengths (principal distances) must be positive: a negative one
+    mirrors the image, so the rays would belong to a camera looking along
+    ``-z`` and every solution would be that of another scene.  A matrix with
+    non-zero entries below the diagonal (e.g. a transposed ``K``) is refused.
+    """
     a = _finite_real(K, name)
     if a.shape != (3, 3):
         raise ValueError(f"{name} must be a 3x3 intrinsic matrix, got shape {a.shape}")
     if not np.all(np.isfinite(a)):
         raise ValueError(f"{name} must be finite (no NaN or inf)")
+    low = [(i, j) for i, j in ((1, 0), (2, 0), (2, 1)) if a[i, j] != 0]
+    if low:
+        i, j = low[0]
+        raise ValueError(
+            f"{name} must be upper triangular, [[fx, s, cx], [0, fy, cy], [0, 0, 1]], "
+            f"got {name}[{i}, {j}] = {float(a[i, j])!r} (a transposed K?)"
+        )
+    for (i, what) in ((0, "focal length fx"), (1, "focal length fy"), (2, "entry")):
+        if not a[i, i] > 0:
+            raise ValueError(f"{name}: the {what} {name}[{i}, {i}] must be positive, "
+                             f"got {float(a[i, i])!r}")
     cond = np.linalg.cond(a)
     if not np.isfinite(cond) or cond > 1e12:
         raise ValueError(
@@ -410,8 +449,10 @@ def from_pixels(left_px, right_px, K_left, K_right=None) -> RayPairs:
     Raises
     ------
     ValueError
-        Naming the argument: pixels not of shape (n, 2) or not finite, the two
-        pixel arrays of different n, ``K`` not 3x3, not finite, or singular
+        Naming the argument: pixels not of shape (n, 2), complex or not
+        finite, the two pixel arrays of different n, ``K`` not 3x3, complex,
+        not finite, not upper triangular, with a focal length (``K[0, 0]``,
+        ``K[1, 1]``) or ``K[2, 2]`` that is not positive, or singular
         (condition number above 1e12).
 
     Notes

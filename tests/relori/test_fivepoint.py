@@ -163,6 +163,18 @@ def test_certification_proves_completeness_and_polishing():
     assert "proved complete" in repr(res)
 
 
+def test_unpolished_solutions_are_not_ok():
+    """A solution that did not reach the requested digits is reported, not passed as "ok"."""
+    import dataclasses
+    res = solve_five_point(random_rays(5, rng=8), seed=0, digits=20)
+    assert res.status == "ok" and res.polished.all_converged
+    conv = res.polished.converged.copy()
+    conv[[3, 7]] = False
+    bad = dataclasses.replace(res, polished=dataclasses.replace(res.polished, converged=conv))
+    assert bad.status == "degenerate"
+    assert bad.message == "2 solutions not polished to 20 digits"
+
+
 def test_bq_formulation_finds_the_same_rotations():
     s = synthetic_scene(5, rng=31)
     res = solve_five_point(s.rays, seed=6)
