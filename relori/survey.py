@@ -176,9 +176,14 @@ def _summarize(res, left, right, truth, lo):
     steps = 0
     found = 0
     for i, r in enumerate(res):
-        E[i] = r.E[r.is_real].real.reshape(-1, 9)
-        status[i] = r.status
-        n_real[i] = np.count_nonzero(r.is_real)
+        real = r.is_real
+        E[i] = r.E[real].real.reshape(-1, 9)
+        # FivePointResult.status without building its message: "ok" exactly when 20 non-singular
+        # solutions, no singular endpoint, no unrepaired jump and no failed path
+        ok = (len(r.q) >= 20 and not r.is_singular.any() and r.jumps_detected <= r.jumps_repaired
+              and not r.n_failed)
+        status[i] = "ok" if ok else "degenerate"
+        n_real[i] = np.count_nonzero(real)
         n_pos[i] = np.count_nonzero(r.is_positive)
         steps += r.n_steps
         if truth is not None:
@@ -296,9 +301,11 @@ class SurveyResult:
         ``right`` (k, 5, 3), ``status``, ``message``, ``n_real``, ``n_positive``,
         ``n_finite``, ``n_singular``, ``n_failed``, ``n_at_infinity``.
     timings : dict
-        ``wall`` (seconds of this run), ``instances_per_second`` (instances
-        computed in this run / wall), and the sums over the computed chunks of
-        ``generate``, ``solve``, ``aggregate``, ``chunk`` (task) seconds.
+        ``wall`` (seconds of this run, after ``startup``: the seconds to start
+        a LocalCluster or connect, when this call did), ``instances_per_second``
+        (instances computed in this run / wall), and the sums over the
+        computed chunks of ``generate``, ``solve``, ``aggregate``, ``chunk``
+        (task) seconds.
     workers : dict
         Chunks computed per worker (``host:pid``).
     out : str or None
@@ -392,7 +399,8 @@ class SurveyResult:
             rows.append(("truth among positive solutions", f"{self.n_truth_found} / {self.n_truth_checked}"))
         rows.append(("not ok (kept in full)", str(len(self.failed["index"]))))
         if "wall" in t:
-            rows.append(("wall time / instances per s", f"{t['wall']:.1f} s / {t['instances_per_second']:.0f}"))
+            rows.append(("wall time / instances per s", f"{t['wall']:.1f} s / {t['instances_per_second']:.0f}"
+                         + (f" (+ {t['startup']:.1f} s cluster start-up)" if "startup" in t else "")))
         if t.get("chunk"):
             rows.append(("task time: generate / solve / aggregate",
                          f"{t['generate']:.1f} / {t['solve']:.1f} / {t['aggregate']:.1f} s"))
@@ -616,10 +624,16 @@ def connect(scheduler=None, *, workers=None, timeout: float = 10.0):
                                                          if hasattr(os, "sched_getaffinity") else os.cpu_count())
         import dask
         # the workers' statistical profiler samples every thread's stack 100 times a second
-        # (with the GIL): a third more time per chunk for this Python-heavy work
-        with dask.config.set({"distributed.worker.profile.enabled": False}):
+        # (with the GIL), which slows this Python-heavy work.  And no
+        # MALLOC_TRIM_THRESHOLD_ in the workers' environment: set, it turns off glibc's dynamic
+        # mmap threshold, and every large numpy temporary becomes a fresh mmap (page faults)
+        with dask.config.set({"distributed.worker.profile.enabled": False,
+                              "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+            # no dashboard; the scheduler's HTTP endpoints on a free port (not 8787, which
+            # another cluster of this machine may hold)
             cluster = distributed.LocalCluster(n_workers=k, threads_per_worker=1, processes=True,
-                                               dashboard_address=None, silence_logs=logging.ERROR)
+                                               dashboard_address=None, silence_logs=logging.ERROR,
+                                               scheduler_kwargs={"dashboard_address": ":0"})
         return distributed.Client(cluster), cluster
     if not isinstance(scheduler, str) or not scheduler:
         raise ValueError(f"scheduler must be an address string such as 'tcp://host:8786', got {scheduler!r}")
@@ -750,7 +764,7 @@ def survey(kind: str = "random-rays", n: int = None, *, seed: int = 0, out=None,
         _prepare_out(out, man)
         todo = _resume(res, out, man["key"])
     sums = dict(generate=0.0, solve=0.0, aggregate=0.0, chunk=0.0)
-    t0 = time.perf_counter()
+    t0 = [time.perf_counter()]        # start of the work (reset after a cluster start-up)
 
     def spec(c):
         lo, hi = c * chunk_size, min(n, (c + 1) * chunk_size)
@@ -781,22 +795,27 @@ def survey(kind: str = "random-rays", n: int = None, *, seed: int = 0, out=None,
         if client is None:
             client, cluster = connect(scheduler, workers=workers, timeout=timeout)
             own = (client, cluster)
+            res.timings["startup"] = time.perf_counter() - t0[0]
+            t0[0] = time.perf_counter()
         try:
             _run_on(client, todo, spec, finish, max_in_flight)
         finally:
+            _timings(res, sums, t0)       # before the cluster's shutdown
             if own is not None:
                 own[0].close()
                 if own[1] is not None:
                     own[1].close()
-    _timings(res, sums, t0)
+    if "wall" not in res.timings:
+        _timings(res, sums, t0)
     res._sort_failed()
     return res
 
 
 def _timings(res, sums, t0):
-    wall = time.perf_counter() - t0
+    wall = time.perf_counter() - t0[0]
     computed = res.n_done - res.n_resumed
-    res.timings = dict(wall=wall, **sums)
+    res.timings = dict(wall=wall, **sums, **({"startup": res.timings["startup"]}
+                                            if "startup" in res.timings else {}))
     res.timings["instances_per_second"] = computed / wall if wall > 0 and computed else math.nan
 
 
