@@ -1700,8 +1700,10 @@ def relative_orientation(left, right=None, *, seeds: str = "five_point", seed=No
         mins = mins[:3]
         if mins:
             # the starts are minima of the sample: the weights estimated there are
-            # good, so the unit-weight phase is skipped; none is expendable
-            opts2 = dataclasses.replace(opts, abandon_slow=False, unit_weights_first=False)
+            # good, so the unit-weight phase is skipped; none is expendable; the
+            # weights are differentiated in closed form (one evaluation, not 2p)
+            opts2 = dataclasses.replace(opts, abandon_slow=False, unit_weights_first=False,
+                                        weight_gradient="analytic")
             res2 = refine_many(rays, np.array([m.q for m in mins]), np.array([m.b for m in mins]),
                                scheme=S.name, weights=weights, sigma=sigma,
                                sigma_right=sigma_right, options=opts2)

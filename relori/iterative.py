@@ -209,6 +209,13 @@ class IterationOptions:
         Two minima are the same when some member of the 8-fold group of one
         (Rev section 1.2) is within this distance of the other in
         ``(q, d)``.
+    weight_gradient : {"differences", "analytic"}, default "differences"
+        How the steps that include the derivative of the weights (see
+        ``weight_derivative_steps``) differentiate the IJCV (11) weights:
+        central differences along each of the scheme's increments (``2p``
+        weight evaluations per step), or the closed-form derivative (one
+        evaluation; used by :func:`relori.estimate.relative_orientation` on
+        all pairs of a large problem).  Both lead to the same minimum.
 
     Notes
     -----
@@ -247,6 +254,7 @@ class IterationOptions:
     rotation_form: str = "normalized"
     chi2_level: float = 0.05
     distinct_tol: float = 1e-5
+    weight_gradient: str = "differences"
 
     def __post_init__(self):
         for name in ("max_iterations", "max_halvings"):
@@ -261,6 +269,9 @@ class IterationOptions:
             v = getattr(self, name)
             if not isinstance(v, numbers.Real) or not 0 <= v <= 1:
                 raise ValueError(f"{name} must be in [0, 1], got {v!r}")
+        if self.weight_gradient not in ("differences", "analytic"):
+            raise ValueError("weight_gradient must be 'differences' or 'analytic', "
+                             f"got {self.weight_gradient!r}")
         if self.rotation_form not in ("normalized", "sqrt", "exact"):
             raise ValueError(
                 "rotation_form must be 'normalized', 'sqrt' or 'exact', "
@@ -394,9 +405,11 @@ def _estimated_weights(prob: _Problem, q, b, mask) -> np.ndarray:
         w = weights_ijcv(prob.rays, q, b, prob.sigma_l, prob.sigma_r)
     w = np.where((mask > 0) & ~np.isnan(w), w, 0.0) * mask
     usable = (w > 0) & np.isfinite(w)
-    srt = np.sort(np.where(usable, w, np.inf), axis=-1)
     cnt = usable.sum(axis=-1)
-    mid = np.take_along_axis(srt, np.maximum(cnt - 1, 0)[..., None] // 2, axis=-1)[..., 0]
+    kth = np.maximum(cnt - 1, 0) // 2
+    # the lower median by partial sorting (O(n); the same element as a full sort)
+    srt = np.partition(np.where(usable, w, np.inf), np.unique(kth), axis=-1)
+    mid = np.take_along_axis(srt, kth[..., None], axis=-1)[..., 0]
     med = np.where(cnt > 0, mid, 1.0)
     return np.minimum(w, prob.opts.weight_cap * med[..., None])
 
@@ -566,6 +579,9 @@ def _weighted_normal_system(S, prob, q, x, mask, weight_fn, h=1e-6):
     W = weight_fn(q, x, mask)
     sw = np.sqrt(W)
     m, p = q.shape[0], S.n_params
+    if prob.opts.weight_gradient == "analytic":
+        dsw = _sqrt_weight_gradient(S, prob, q, x, W, mask)
+        return _weighted_system_from(S, q, x, e, J, W, sw, dsw)
     # the 2p perturbed points of all paths, in blocks of whole perturbations so
     # that a block holds at most _CHUNK (path, pair) elements (memory O(n), not
     # O(p n), for large n; the values do not depend on the blocking)
@@ -582,6 +598,56 @@ def _weighted_normal_system(S, prob, q, x, mask, weight_fn, h=1e-6):
     swk = swk.reshape(2, p, m, n)
     dsw = np.moveaxis((swk[0] - swk[1]) / (2 * h), 0, -1)  # (m, n, p)
     del swk
+    return _weighted_system_from(S, q, x, e, J, W, sw, dsw)
+
+
+def _sqrt_weight_gradient(S, prob, q, x, W, mask):
+    """Analytic derivative of sqrt(w_i) of IJCV (11) along the scheme's increments, (m, n, p).
+
+    With unit rays, ``c = l' x r``, ``a = [b r c]``, ``g = [b l' c]`` and
+    ``A = a^2 sigma_l^2 + g^2 sigma_r^2``, ``w = |c|^2 / A``, so
+    ``d sqrt(w) = sqrt(w) (c . dc / |c|^2 - (a sigma_l^2 da + g sigma_r^2 dg) / A)``.
+    In the IJCV coordinates (``b -> b + δb``, ``l' -> l' + δω x l'``, IJCV
+    (20)) the partial derivatives are the vectors
+
+        d|c|^2/2 / dδω = l' x (r x c),      d/dδb: 0,
+        da / dδb = r x c,                   da / dδω = l' x (b - (b . r) r),
+        dg / dδb = l' x c,                  dg / dδω = l' x (c x b + (l' . r) b),
+
+    and the Rev scheme's ``(δq, δd)`` map to them by ``S.to_bw`` (tangent
+    directions, which are all that the bordered system uses).  Weights that
+    are zero (omitted, undefined) or capped get a zero derivative.
+    """
+    qq, bb = S.qb(q, x)
+    lp = quat.rotate(qq[:, None, :], prob.rays.left)
+    r = np.broadcast_to(prob.rays.right[None], lp.shape)
+    b = np.broadcast_to(bb[:, None, :], lp.shape)
+    c = np.cross(lp, r)
+    c2 = np.einsum("mnk,mnk->mn", c, c)
+    a = np.einsum("mnk,mnk->mn", np.cross(b, r), c)
+    g = np.einsum("mnk,mnk->mn", np.cross(b, lp), c)
+    sl2 = np.broadcast_to(np.asarray(prob.sigma_l, dtype=float) ** 2, c2.shape)
+    sr2 = np.broadcast_to(np.asarray(prob.sigma_r, dtype=float) ** 2, c2.shape)
+    A = a * a * sl2 + g * g * sr2
+    br = np.einsum("mnk,mnk->mn", b, r)[..., None]
+    lr = np.einsum("mnk,mnk->mn", lp, r)[..., None]
+    rc = np.cross(r, c)
+    da = np.concatenate([rc, np.cross(lp, b - br * r)], axis=-1)
+    dg = np.concatenate([np.cross(lp, c), np.cross(lp, np.cross(c, b) + lr * b)], axis=-1)
+    dc2 = np.concatenate([np.zeros_like(c), np.cross(lp, rc)], axis=-1)
+    with np.errstate(all="ignore"):
+        with_ = np.sqrt(W)[..., None] * (dc2 / c2[..., None]
+                                         - ((a * sl2)[..., None] * da + (g * sr2)[..., None] * dg)
+                                         / A[..., None])
+        raw = c2 / A   # uncapped weight, sigma_0 = 1
+    ok = (W > 0) & np.isfinite(raw) & (np.abs(W - raw * mask) <= 1e-12 * np.abs(W))
+    dbw = np.where(ok[..., None] & np.isfinite(with_), with_, 0.0)   # (m, n, 6)
+    return np.einsum("mni,mij->mnj", dbw, S.to_bw(qq, bb))
+
+
+def _weighted_system_from(S, q, x, e, J, W, sw, dsw):
+    """Bordered Gauss-Newton system of the residuals sqrt(w) e with the derivative dsw."""
+    p = S.n_params
     Jr = sw[:, :, None] * J + e[:, :, None] * dsw
     r = sw * e
     scale = np.sum(W, axis=1) / np.maximum(np.count_nonzero(W, axis=1), 1)

@@ -559,3 +559,39 @@ def test_weights_are_those_of_ijcv_eleven(noisy_scene):
     w = weights_ijcv(s.rays, res.q, res.b, NOISE_PX / FOCAL, NOISE_PX / FOCAL)
     assert np.allclose(res.weights, w)
     assert res.error == pytest.approx(np.sum(w * res.residuals**2))
+
+
+@pytest.mark.parametrize("scheme", ["rev", "ijcv"])
+def test_analytic_weight_gradient_matches_central_differences(scheme):
+    s = synthetic_scene(40, rng=31, noise_px=0.5)
+    prob = it._problem(s.rays, "ijcv", 0.5 / 800, 0.7 / 800, None)
+    S = it._scheme(scheme)
+    b0 = s.b + np.array([0.01, 0.0, -0.02])
+    q, x = S.state(quat.update(s.q, [0.01, -0.02, 0.005])[None], (b0 / np.linalg.norm(b0))[None])
+    mask = np.ones((1, s.n))
+
+    def wf(qa, xa, ma):
+        return it._estimated_weights(prob, *S.qb(qa, xa), ma)
+
+    an = it._sqrt_weight_gradient(S, prob, q, x, wf(q, x, mask), mask)[0]
+    h, p = 1e-6, S.n_params
+    fd = np.empty_like(an)
+    for k in range(p):
+        st = h * np.eye(p)[k][None]
+        fd[:, k] = (np.sqrt(wf(*S.apply(q, x, st, prob.opts), mask))
+                    - np.sqrt(wf(*S.apply(q, x, -st, prob.opts), mask)))[0] / (2 * h)
+    # on the constraint surface (the directions the bordered system uses); the central
+    # differences carry rounding errors of relative size eps / h (~2e-10, truncation
+    # h^2 is smaller): a margin of 1e4 over that
+    G = S.constraints(q, x)[0]
+    tangent = np.linalg.svd(G)[2][G.shape[0]:].T
+    scale = np.max(np.abs(fd @ tangent))
+    assert np.max(np.abs((an - fd) @ tangent)) <= 1e4 * EPS / h * scale
+    # and the iteration reaches the same minimum either way
+    a = it.refine(s.rays, s.q, s.b, scheme=scheme, sigma=0.5 / 800)
+    o = it.IterationOptions(weight_gradient="analytic")
+    c = it.refine(s.rays, s.q, s.b, scheme=scheme, sigma=0.5 / 800, options=o)
+    assert a.success and c.success
+    assert quat.angle_between(a.q, c.q) <= 1e-4 * np.max(a.std)
+    with pytest.raises(ValueError, match="weight_gradient"):
+        it.IterationOptions(weight_gradient="exact")
