@@ -742,6 +742,10 @@ def survey(kind: str = "random-rays", n: int = None, *, seed: int = 0, out=None,
         ``client="local-process"``.
     """
     _check(kind, n, seed, chunk_size, mode, max_in_flight, threads)
+    if kind == "critical-scenes":
+        from .critical import SCENE_FORMS
+        if critical_form not in SCENE_FORMS:
+            raise ValueError(f"critical_form must be one of {SCENE_FORMS}, got {critical_form!r}")
     files = None
     if kind == "files":
         inputs = _inputs(inputs)

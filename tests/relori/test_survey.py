@@ -138,6 +138,7 @@ def test_unanswered_scheduler_is_a_clear_error_within_the_timeout():
     (dict(kind="rays"), "kind must be one of"), (dict(n=0), "n must be"), (dict(n=2.5), "n must be"),
     (dict(chunk_size=0), "chunk_size must be"), (dict(seed=-1), "seed must be"),
     (dict(mode="fast"), "mode must be one of"), (dict(threads=0), "threads must be"),
+    (dict(kind="critical-scenes", critical_form="sphere"), "critical_form must be one of"),
     (dict(kind="files", inputs=None), "inputs: kind 'files' needs"),
     (dict(kind="files", inputs=["/nonexistent.npz"]), "inputs: cannot read"),
     (dict(workers=0, client=None), "workers must be"), (dict(timeout=0, client=None), "timeout must be"),
@@ -186,3 +187,11 @@ def test_importable_without_dask_and_the_error_names_the_extra():
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
     assert "relori[distributed]" in p.stdout
+
+
+def test_scene_kinds_check_the_truth():
+    s = survey("synthetic-scenes", 3, seed=1, chunk_size=2, client="local-process")
+    assert (s.n_truth_checked, s.n_truth_found, s.n_ok) == (3, 3, 3)       # noise-free: the truth is found
+    c = survey("critical-scenes", 2, seed=1, chunk_size=2, client="local-process")
+    assert c.n_truth_checked == 2 and sum(c.status_counts.values()) == 2
+    assert len(c.failed["index"]) == 2 - c.n_ok                            # every non-ok one kept
