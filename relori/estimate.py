@@ -22,7 +22,25 @@ section 2 in one call:
    pair at a time, starting from the full solution (IJCV section 10); the
    drop in error when pair ``i`` is left out is tested against the others
    (an F test, equivalent to the externally studentised residual), and pairs
-   that fail at a Bonferroni-corrected level are flagged.
+   that fail at a Bonferroni-corrected level are flagged -- by exact
+   re-solves up to 200 pairs, above by rank-one downdates of the normal
+   equations (one Gauss-Newton step per pair, O(n); :class:`LeaveOneOut`).
+5. **Honesty checks** (IJCV sections 5, 7, 12).  Fewer than five distinct
+   pairs are refused (:func:`count_distinct_pairs`); a rotation alone that
+   explains the rays at the noise level (:func:`fit_rotation`, Horn's
+   closed-form absolute orientation of the two bundles) means the baseline
+   is undetermined: status -5, with the rotation; a condition number
+   (:func:`relori.critical.fit_critical_surface`) of ``1/eps`` or more is a
+   critical configuration: status -6; ``1/sqrt(eps)`` or more, a baseline
+   with an angular standard deviation above 10 degrees, or repeated pairs
+   are warnings (:data:`ESTIMATE_WARNINGS`).
+
+Large ``n``: seeding computes the angular distances of the candidates to the
+chosen pairs only (memory O(n)); above 5,000 pairs every start is refined on
+a random sample of 2,000 pairs first and only the best minima of the sample
+on all pairs (``sample_size``), the weights then differentiated in closed
+form; with the downdated leave-one-out, time and memory are O(n) (10^6 pairs:
+see ``studies/large_n.py``).
 
 With ``robust=True`` steps 1-3 are replaced by random sampling for data with
 many gross errors (wrong matches):
@@ -1607,6 +1625,13 @@ def relative_orientation(left, right=None, *, seeds: str = "five_point", seed=No
     Traceback (most recent call last):
         ...
     ValueError: left and right must contain at least 5 ray pairs, got 4
+
+    A pure rotation: the rotation is returned, the baseline is not (status -5):
+
+    >>> right = quat.rotate(s.q, s.rays.left)
+    >>> rot = relative_orientation(s.rays.left, right, seeds="group", seed=0)
+    >>> rot.success, rot.status, rot.b is None, bool(quat.angle_between(rot.q, s.q) < 1e-12)
+    (False, -5, True, True)
 
     Robust mode on 40 pairs of which 8 are wrong matches:
 
