@@ -1,0 +1,1180 @@
+"""Robust relative pose from correspondences with gross errors (wrong matches).
+
+:func:`estimate_relative_pose` takes pixel correspondences and intrinsic
+matrices (OpenCV / PoseLib style); :func:`robust_orientation` is the same
+estimator on ray pairs with angular noise levels.  The pipeline:
+
+1. **Hypotheses.**  Rounds of random minimal subsets of five pairs (uniform,
+   or PROSAC-ordered by ``quality``; Chum & Matas 2005) are solved together by
+   :func:`relori.fivepoint.solve_five_point_batch` (homotopy continuation:
+   every real solution with all ten distances positive is a hypothesis).
+2. **Scoring.**  The Sampson error of each pair in the angular domain,
+   normalised by its own noise level, ``z_i = r^T E l / sqrt(s_l^2 |P_l E^T
+   r|^2 + s_r^2 |P_r E l|^2)`` (``P`` the projector onto the tangent plane of
+   the unit ray): the first-order distance of the pair to the epipolar
+   constraint in standard deviations, the same normalisation as Horn's
+   weights IJCV (11).  The quality of a hypothesis is the MSAC cost
+   marginalised over an unknown noise scale uniform on ``(0, s_max]`` (the
+   idea of MAGSAC++, Barath et al. 2020, eqs. (3)-(6)), which has the closed
+   form ``rho(x) = 1 - (1 - x)^2`` for ``x = |z| / T < 1`` and 1 beyond, with
+   the cut-off ``T = threshold * max_scale``: a redescending cost without a
+   hard inlier/outlier decision.  Hypotheses are scored block by block of
+   points and rejected early by Wald's sequential probability ratio test
+   (SPRT; Chum & Matas 2008, section 3, eq. (2) and the threshold A of eq. (5)).
+3. **Local optimisation** (LO-RANSAC, Chum et al. 2003): every new best
+   hypothesis is improved by iteratively reweighted least squares: a weighted
+   linear (eight-point) estimate on its inliers and Gauss-Newton steps on the
+   manifold of essential matrices ``(R, t) in SO(3) x S^2`` with the Sampson
+   denominators fixed per step; the better of the two is kept.
+4. **Budget.**  Rounds stop when ``k >= log(1 - c) / log(1 - eps^5)``
+   subsets were drawn, ``eps`` the inlier ratio of the best hypothesis so far
+   and ``c`` the confidence, or at ``max_iterations`` (default: the number that
+   reaches ``c`` at ``eps = 0.3``).  When the cap stops the run first, the
+   result says so (``success=False``, status 1); the pose is still returned.
+5. **Final refinement** on the inliers (Gauss-Newton, inliers re-classified
+   at the refined pose, up to three times), then the checks that make the
+   status honest: enough distinct inlier pairs (status 3), a baseline that
+   the inliers determine (a pure rotation explains them as well: status 2),
+   an inlier set that wrong models would not reach by chance (a contrario,
+   status 5), a small first-order standard deviation (status 4).
+
+Conventions
+-----------
+OpenCV's: ``x2^T E x1 = 0`` for the normalised image points (rays) ``x1``
+of the first (left) and ``x2`` of the second (right) camera, ``x2 ~ R x1 + t``,
+``E = [t]_x R`` with unit ``t`` and unit Frobenius norm.  In relori's terms
+(:mod:`relori`): ``R = R(q)`` with ``q`` rotating left into right, ``t = -b``
+with ``b`` the unit baseline in the right frame.  Every random choice derives
+from ``seed``; no global state is read or changed.
+
+References
+----------
+M.A. Fischler and R.C. Bolles, "Random sample consensus", CACM 24 (1981).
+L. Moisan and B. Stival, "A probabilistic criterion to detect rigid point
+matches between two images and estimate the fundamental matrix", IJCV 57
+(2004) (number of false alarms).
+O. Chum, J. Matas and J. Kittler, "Locally optimized RANSAC", DAGM (2003).
+O. Chum and J. Matas, "Matching with PROSAC -- progressive sample
+consensus", CVPR (2005).
+O. Chum and J. Matas, "Optimal randomized RANSAC", PAMI 30 (2008), eqs. (2), (5).
+D. Barath, J. Noskova, M. Ivashechkin and J. Matas, "MAGSAC++, a fast,
+reliable and accurate robust estimator", CVPR (2020).
+R. Hartley and A. Zisserman, *Multiple View Geometry*, 2nd ed. (2003),
+sections 9.6 (E decomposition), 11.4.3 (Sampson error).
+IJCV: B.K.P. Horn, "Relative Orientation", IJCV 4 (1990), (11) (weights).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+import time
+
+import numpy as np
+
+from relori import quaternion as quat
+from relori.iterative import _check_sigma as _check_sigma_iterative
+from relori.rays import _validate_K, _validate_pixels, _validate_rays
+
+__all__ = ["ROBUST_STATUS", "RobustPoseResult", "estimate_relative_pose", "robust_orientation",
+           "required_iterations", "default_max_iterations", "sampson_errors"]
+
+#: Status codes of :class:`RobustPoseResult` (``success`` is ``status == 0``).
+ROBUST_STATUS = {
+    0: "pose found: the confidence was reached and the inliers determine the pose",
+    1: "max_iterations ran out before the requested confidence was reached (the best pose "
+       "found is returned)",
+    2: "the inliers are explained by a pure rotation: the baseline direction is undetermined "
+       "(the rotation is returned, t and E are NaN)",
+    3: "too few distinct inlier pairs to determine the pose",
+    4: "the inliers do not determine the pose: its standard deviation is too large (few "
+       "inliers, or near a critical configuration)",
+    5: "the inliers are not significant: wrong models reach as many on these data by chance",
+    -1: "no real positive five-point solution in any subset drawn",
+}
+
+#: ``sigma`` (radians) above this is taken for a pixel value and refused.
+MAX_SIGMA_RADIANS = 0.05
+
+_SAMPLE = 5
+_MIN_ROUND = 32        # first round: few subsets suffice without outliers
+
+
+# --------------------------------------------------------------------------- budget
+def required_iterations(inlier_ratio: float, confidence: float, sample_size: int = _SAMPLE) -> int:
+    """Subsets needed to draw an all-inlier one with probability ``confidence``.
+
+    ``ceil(log(1 - c) / log(1 - eps^m))`` (Fischler & Bolles 1981), at least 1.
+
+    Parameters
+    ----------
+    inlier_ratio : float
+        ``eps`` in [0, 1].
+    confidence : float
+        ``c`` in (0, 1).
+    sample_size : int, default 5
+
+    Returns
+    -------
+    int
+        A huge number (``2**62``) when ``eps^m`` underflows to 0.
+
+    Examples
+    --------
+    >>> required_iterations(0.3, 0.9999), required_iterations(0.5, 0.99), required_iterations(1.0, 0.99)
+    (3786, 146, 1)
+    """
+    p = float(inlier_ratio) ** sample_size
+    if p >= 1.0:
+        return 1
+    if p <= 0.0:
+        return 2**62
+    return max(1, int(math.ceil(math.log1p(-confidence) / math.log1p(-p))))
+
+
+def default_max_iterations(confidence: float) -> int:
+    """The default cap: the subsets that reach ``confidence`` at 30 % inliers.
+
+    Examples
+    --------
+    >>> default_max_iterations(0.9999), default_max_iterations(0.99)
+    (3786, 1893)
+    """
+    return required_iterations(0.3, confidence)
+
+
+# --------------------------------------------------------------------------- geometry
+def _skew(v):
+    """Cross-product matrices ``[v]_x`` (leading axes broadcast)."""
+    v = np.asarray(v, dtype=float)
+    S = np.zeros(v.shape[:-1] + (3, 3))
+    S[..., 0, 1], S[..., 0, 2] = -v[..., 2], v[..., 1]
+    S[..., 1, 0], S[..., 1, 2] = v[..., 2], -v[..., 0]
+    S[..., 2, 0], S[..., 2, 1] = -v[..., 1], v[..., 0]
+    return S
+
+
+def _cross(a, b):
+    """``a x b`` on the last axis (numpy's cross is slow on small arrays)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+_GENERATORS = _skew(np.eye(3))          # [e_k]_x, k = 0, 1, 2
+
+
+def _essential(R, t):
+    """``[t]_x R`` normalised to unit Frobenius norm (broadcast over leading axes)."""
+    E = _skew(t) @ R
+    return E / np.linalg.norm(E, axis=(-2, -1), keepdims=True)
+
+
+def _sampson(E, L, Rr, vl, vr):
+    """Normalised angular Sampson errors, shape (H, m), for E (H, 3, 3), rays (m, 3).
+
+    ``vl, vr`` are the variances (m,) of the left and right ray directions.
+    """
+    El = np.einsum("hij,mj->hmi", E, L)      # E l
+    Er = np.einsum("hji,mj->hmi", E, Rr)     # E^T r
+    num = np.einsum("hmi,mi->hm", El, Rr)
+    gl = np.einsum("hmi,hmi->hm", Er, Er) - np.einsum("hmi,mi->hm", Er, L) ** 2
+    gr = np.einsum("hmi,hmi->hm", El, El) - num ** 2
+    den = vl * np.maximum(gl, 0.0) + vr * np.maximum(gr, 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z = num / np.sqrt(den)
+    return np.where(np.isfinite(z), z, np.where(num == 0, 0.0, np.inf))
+
+
+def sampson_errors(E, rays_left, rays_right, sigma, sigma_right=None) -> np.ndarray:
+    """Angular Sampson errors of ray pairs under essential matrices, in standard deviations.
+
+    Parameters
+    ----------
+    E : array_like (3, 3) or (H, 3, 3)
+        Essential matrices (OpenCV convention, any scale).
+    rays_left, rays_right : array_like (n, 3)
+        Ray directions (normalised internally).
+    sigma : float or array_like (n,)
+        Standard deviation (radians) of the left ray directions.
+    sigma_right : float or array_like (n,), optional
+        The same for the right rays (default ``sigma``).
+
+    Returns
+    -------
+    ndarray (n,) or (H, n)
+        ``z_i = r^T E l / sqrt(s_l^2 |P_l E^T r|^2 + s_r^2 |P_r E l|^2)``:
+        the first-order (Sampson) distance of the pair to the constraint
+        ``r^T E l = 0`` in units of its standard deviation, ``P_v = I - v v^T``.
+
+    References
+    ----------
+    Hartley & Zisserman (2003) section 11.4.3; IJCV (11).
+
+    Examples
+    --------
+    >>> from relori.rays import synthetic_scene
+    >>> s = synthetic_scene(6, rng=0)
+    >>> E = _essential(s.R, -s.b)
+    >>> bool(np.max(np.abs(sampson_errors(E, s.rays.left, s.rays.right, 1e-3))) < 1e-9)
+    True
+    """
+    L = _validate_rays(rays_left, "rays_left")
+    Rr = _validate_rays(rays_right, "rays_right")
+    L = L / np.linalg.norm(L, axis=1, keepdims=True)
+    Rr = Rr / np.linalg.norm(Rr, axis=1, keepdims=True)
+    sl = _check_sigma(sigma, "sigma", L.shape[0])
+    sr = sl if sigma_right is None else _check_sigma(sigma_right, "sigma_right", L.shape[0])
+    E = np.asarray(E, dtype=float)
+    single = E.ndim == 2
+    z = _sampson(E.reshape(-1, 3, 3), L, Rr, sl ** 2, sr ** 2)
+    return z[0] if single else z
+
+
+def _depths(R, t, L, Rr):
+    """Distances ``alpha`` (left) and ``beta`` (right) with ``beta r = alpha R l + t``."""
+    m = L @ R.T
+    c = _cross(m, Rr)
+    cc = np.einsum("ij,ij->i", c, c)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        alpha = -np.einsum("ij,ij->i", _cross(t, Rr), c) / cc
+        beta = -np.einsum("ij,ij->i", _cross(t, m), c) / cc
+    return alpha, beta
+
+
+def _decompose(E):
+    """The four ``(R, t)`` of an essential matrix (Hartley & Zisserman (2003) result 9.19)."""
+    U, _, Vt = np.linalg.svd(E)
+    if np.linalg.det(U) < 0:
+        U = -U
+    if np.linalg.det(Vt) < 0:
+        Vt = -Vt
+    W = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    out = []
+    for Rc in (U @ W @ Vt, U @ W.T @ Vt):
+        for s in (1.0, -1.0):
+            out.append((Rc, s * U[:, 2]))
+    return out
+
+
+def _tangent_basis(t):
+    a = np.array([1.0, 0.0, 0.0]) if abs(t[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    u = _cross(t, a)
+    u /= np.linalg.norm(u)
+    return np.stack([u, _cross(t, u)], axis=1)
+
+
+def _rodrigues(w):
+    th = float(np.linalg.norm(w))
+    if th < 1e-300:
+        return np.eye(3)
+    K = _skew(w / th)
+    return np.eye(3) + math.sin(th) * K + (1 - math.cos(th)) * (K @ K)
+
+
+# --------------------------------------------------------------------------- costs
+def _rho(z, T):
+    """MSAC marginalised over a uniform scale: ``1 - (1 - x)^2``, ``x = min(|z| / T, 1)``."""
+    x = np.minimum(np.abs(z) / T, 1.0)
+    return 1.0 - (1.0 - x) ** 2
+
+
+def _irls_weights(z, T):
+    """Smooth weights vanishing at the cut-off (MAGSAC++-like), Tukey's biweight ``(1 - x^2)^2``."""
+    x = np.minimum(np.abs(z) / T, 1.0)
+    return (1.0 - x * x) ** 2
+
+
+# --------------------------------------------------------------------------- local optimisation
+def _perturb(R, t, B, step):
+    t1 = t + B @ step[3:]
+    return _rodrigues(step[:3]) @ R, t1 / np.linalg.norm(t1)
+
+
+def _sampson_jacobian(R, t, B, L, Rr, vl, vr):
+    """``z`` and its exact Jacobian (m, 5) in ``(omega, tau)`` for ``E = [t]_x R`` (unnormalised).
+
+    ``dE = [B tau]_x R + [t]_x [omega]_x R``; with ``e = r^T E l``,
+    ``g_l = |E^T r|^2 - (l . E^T r)^2``, ``g_r = |E l|^2 - e^2`` and
+    ``s^2 = v_l g_l + v_r g_r``: ``dz = de / s - e ds / s^2`` (``|E|_F = sqrt 2``
+    stays constant, so no normalisation enters).
+    """
+    T = _skew(t)
+    E = T @ R
+    El = L @ E.T
+    Er = Rr @ E
+    e = np.einsum("ij,ij->i", El, Rr)
+    erl = np.einsum("ij,ij->i", Er, L)
+    gl = np.einsum("ij,ij->i", Er, Er) - erl ** 2
+    gr = np.einsum("ij,ij->i", El, El) - e ** 2
+    s = np.sqrt(np.maximum(vl * gl + vr * gr, 1e-300))
+    dE = np.concatenate([T @ _GENERATORS @ R, _skew(B.T) @ R])  # (5, 3, 3)
+    dEl = L[None] @ dE.transpose(0, 2, 1)                  # (5, m, 3)
+    dEr = Rr[None] @ dE
+    de = np.einsum("kmi,mi->km", dEl, Rr)
+    dgl = 2 * np.einsum("kmi,mi->km", dEr, Er) - 2 * erl * np.einsum("kmi,mi->km", dEr, L)
+    dgr = 2 * np.einsum("kmi,mi->km", dEl, El) - 2 * e * de
+    ds = (vl * dgl + vr * dgr) / (2 * s)
+    J = (de / s - e * ds / s ** 2).T
+    return e / s, J
+
+
+def _perturb(R, t, B, step):
+    t1 = t + B @ step[3:]
+    return _rodrigues(step[:3]) @ R, t1 / np.linalg.norm(t1)
+
+
+def _gauss_newton(R, t, L, Rr, vl, vr, weight_fn, iterations):
+    """IRLS Levenberg-Marquardt on ``SO(3) x S^2`` for the weighted Sampson cost.
+
+    Parameters ``(omega, tau)``: ``R <- exp([omega]_x) R``, ``t <- (t + B tau)
+    / |..|`` with ``B`` an orthonormal basis of the tangent plane at ``t``;
+    the exact Jacobian of ``z`` (:func:`_sampson_jacobian`).  Weights
+    ``weight_fn(z)`` are held fixed within a step.  Returns ``R, t, cost,
+    J^T W J``.
+    """
+    B = _tangent_basis(t)
+    z, J = _sampson_jacobian(R, t, B, L, Rr, vl, vr)
+    w = weight_fn(z)
+    c0 = float(np.sum(w * z * z))
+    lam = 1e-4
+    H = (J * w[:, None]).T @ J
+    for _ in range(iterations):
+        g = (J * w[:, None]).T @ z
+        improved = False
+        for _ in range(8):
+            try:
+                step = -np.linalg.solve(H + lam * np.diag(np.diag(H) + 1e-300), g)
+            except np.linalg.LinAlgError:
+                break
+            R1, t1 = _perturb(R, t, B, step)
+            B1 = _tangent_basis(t1)
+            z1, J1 = _sampson_jacobian(R1, t1, B1, L, Rr, vl, vr)
+            c1 = float(np.sum(w * z1 * z1))
+            if c1 <= c0:
+                improved = True
+                rel = (c0 - c1) / max(c0, 1e-300)
+                R, t, B, z, J = R1, t1, B1, z1, J1
+                w = weight_fn(z)
+                c0 = float(np.sum(w * z * z))
+                H = (J * w[:, None]).T @ J
+                lam = max(lam / 10, 1e-12)
+                break
+            lam *= 10
+        if not improved or rel < 1e-12:
+            break
+    return R, t, c0, H
+
+
+def _weighted_linear(L, Rr, weights, vl, vr, E_ref):
+    """Weighted linear (eight-point-like) estimate of E, projected to an essential matrix."""
+    A = np.einsum("mi,mj->mij", Rr, L).reshape(-1, 9)
+    if E_ref is not None:
+        zs = _sampson(E_ref[None], L, Rr, vl, vr)[0]
+        s = np.abs(A @ E_ref.ravel()) / np.maximum(np.abs(zs), 1e-300)
+        s = np.where(np.abs(zs) > 1e-12, s, np.median(s[np.abs(zs) > 1e-12]) if np.any(np.abs(zs) > 1e-12) else 1.0)
+        A = A / np.maximum(s, 1e-300)[:, None]
+    A = A * np.sqrt(weights)[:, None]
+    _, _, Vt = np.linalg.svd(A, full_matrices=False)
+    E = Vt[-1].reshape(3, 3)
+    U, _, Vt = np.linalg.svd(E)
+    return U @ np.diag([1.0, 1.0, 0.0]) @ Vt
+
+
+def _best_decomposition(E, L, Rr):
+    best, n_best = None, -1
+    for R, t in _decompose(E):
+        a, b = _depths(R, t, L, Rr)
+        k = int(np.count_nonzero((a > 0) & (b > 0)))
+        if k > n_best:
+            best, n_best = (R, t), k
+    return best
+
+
+# --------------------------------------------------------------------------- result
+@dataclasses.dataclass(frozen=True, eq=False)
+class RobustPoseResult:
+    """Result of :func:`estimate_relative_pose` / :func:`robust_orientation`.
+
+    Attributes
+    ----------
+    R : ndarray (3, 3)
+        Rotation, ``x2 ~ R x1 + t`` (OpenCV); NaN when no hypothesis was found.
+    t : ndarray (3,)
+        Unit translation (OpenCV), ``t = -b``.
+    E : ndarray (3, 3)
+        ``[t]_x R``, unit Frobenius norm: ``x2^T E x1 = 0``.
+    q : ndarray (4,)
+        ``R`` as relori's quaternion (left into right frame, canonical sign).
+    b : ndarray (3,)
+        relori's unit baseline in the right frame, ``-t``.
+    inliers : ndarray of bool (n,)
+        Pairs with ``|z_i| <= threshold`` at the final pose (like OpenCV's mask).
+    residuals : ndarray (n,)
+        Normalised Sampson errors ``z_i`` at the final pose (units of ``sigma``).
+    n_inliers : int
+    inlier_ratio : float
+    success : bool
+        ``status == 0``.
+    status : int
+        Key of :data:`ROBUST_STATUS`.
+    message : str
+    confidence : float
+    confidence_reached : bool
+    n_iterations : int
+        Minimal subsets drawn (and solved).
+    required_iterations : int
+        Subsets the confidence rule asked for at the final inlier ratio.
+    max_iterations : int
+    n_hypotheses : int
+        Real positive five-point solutions scored.
+    n_rejected : int
+        Hypotheses rejected early by the SPRT.
+    n_rounds : int
+        Calls of the five-point batch solver.
+    n_local_optimizations : int
+    sigma : ndarray (n,)
+        Standard deviation (radians) of each left ray used (after scale
+        estimation when none was given).
+    sigma_right : ndarray (n,)
+    scale : float
+        Robust estimate ``1.4826 median |z|`` over the inliers, in units of
+        the ``sigma`` given (about 1 when the noise level was right); the
+        noise factor applied when ``sigma`` was not given.
+    rotation_std, translation_std : float
+        Standard deviations (radians) of the rotation angle and of the
+        translation direction at the final pose, from the inverse of the
+        Gauss-Newton normal matrix on the inliers (first order; the noise
+        level ``sigma``, or the estimated one); NaN without a pose, inf when
+        the matrix is singular.
+    condition : float
+        2-norm condition number of that normal matrix (5 x 5: rotation and
+        translation direction).
+    seed : object
+    timings : dict
+        Seconds: ``"solve"`` (five-point), ``"score"``, ``"local"``, ``"total"``.
+    """
+
+    R: np.ndarray
+    t: np.ndarray
+    E: np.ndarray
+    q: np.ndarray
+    b: np.ndarray
+    inliers: np.ndarray
+    residuals: np.ndarray
+    n_inliers: int
+    inlier_ratio: float
+    success: bool
+    status: int
+    message: str
+    confidence: float
+    confidence_reached: bool
+    n_iterations: int
+    required_iterations: int
+    max_iterations: int
+    n_hypotheses: int
+    n_rejected: int
+    n_rounds: int
+    n_local_optimizations: int
+    sigma: np.ndarray
+    sigma_right: np.ndarray
+    scale: float
+    rotation_std: float
+    translation_std: float
+    condition: float
+    seed: object
+    timings: dict
+
+    def __str__(self) -> str:
+        ang = float(np.degrees(quat.to_axis_angle(self.q)[1])) if np.all(np.isfinite(self.q)) else float("nan")
+        return (f"RobustPoseResult: {'success' if self.success else 'FAILED'} (status {self.status}: "
+                f"{self.message})\n  inliers {self.n_inliers} / {len(self.inliers)} "
+                f"({100 * self.inlier_ratio:.1f} %), subsets {self.n_iterations} "
+                f"(required {self.required_iterations}, cap {self.max_iterations}), "
+                f"rotation {ang:.4f} deg, t {np.array2string(self.t, precision=4)}, "
+                f"scale {self.scale:.3g}, condition {self.condition:.3g}")
+
+    __repr__ = __str__
+
+    def to_dict(self) -> dict:
+        """Plain Python (JSON-ready)."""
+        out = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, np.ndarray):
+                v = v.tolist()
+            elif isinstance(v, (np.floating, np.integer, np.bool_)):
+                v = v.item()
+            out[f.name] = v
+        return out
+
+
+# --------------------------------------------------------------------------- validation
+def _check_sigma(s, name, n):
+    """Positive finite scalar or (n,) array, as an (n,) array (the rule of relori.iterative)."""
+    return np.broadcast_to(_check_sigma_iterative(s, name, n), (n,)).astype(float)
+
+
+def _check_radians(a, name):
+    if np.any(a > MAX_SIGMA_RADIANS):
+        raise ValueError(
+            f"{name} is in radians (the angular standard deviation of a ray direction); "
+            f"{float(np.max(a)):g} > {MAX_SIGMA_RADIANS} cannot be one -- a pixel value? "
+            f"Divide by the focal length, or use estimate_relative_pose(..., sigma_px=...)")
+
+
+def _check_unit_interval(x, name):
+    if not isinstance(x, numbers.Real) or isinstance(x, bool) or not (0.0 < float(x) < 1.0):
+        raise ValueError(f"{name} must be a number in (0, 1), got {x!r}")
+    return float(x)
+
+
+def _check_positive(x, name, integer=False):
+    ok = isinstance(x, numbers.Integral) if integer else isinstance(x, numbers.Real)
+    if not ok or isinstance(x, bool) or not np.isfinite(float(x)) or x <= 0:
+        kind = "a positive integer" if integer else "a positive finite number"
+        raise ValueError(f"{name} must be {kind}, got {x!r}")
+    return int(x) if integer else float(x)
+
+
+# --------------------------------------------------------------------------- sampling
+def _draw_uniform(gen, n, k):
+    """``k`` subsets of five distinct indices of ``range(n)`` (rows redrawn on repeats)."""
+    S = gen.integers(0, n, size=(k, _SAMPLE))
+    while True:
+        Ss = np.sort(S, axis=1)
+        bad = np.any(Ss[:, 1:] == Ss[:, :-1], axis=1)
+        if not bad.any():
+            return S
+        S[bad] = gen.integers(0, n, size=(int(bad.sum()), _SAMPLE))
+
+
+class _Prosac:
+    """PROSAC's growth schedule (Chum & Matas 2005, section 2.2) over points sorted by quality."""
+
+    def __init__(self, order, T_N):
+        self.order = order
+        self.N = len(order)
+        self.n = _SAMPLE
+        self.t = 0
+        self.Tn = float(T_N)
+        for i in range(_SAMPLE):
+            self.Tn *= (self.n - i) / (self.N - i)
+        self.Tn_prime = 1
+
+    def draw(self, gen, k):
+        out = np.empty((k, _SAMPLE), dtype=int)
+        for j in range(k):
+            self.t += 1
+            if self.t >= self.Tn_prime and self.n < self.N:
+                Tn1 = self.Tn * (self.n + 1) / (self.n + 1 - _SAMPLE)
+                self.Tn_prime += int(math.ceil(Tn1 - self.Tn))
+                self.Tn = Tn1
+                self.n += 1
+            if self.Tn_prime < self.t or self.n >= self.N:
+                idx = gen.choice(self.n, _SAMPLE, replace=False)
+            else:
+                idx = np.append(gen.choice(self.n - 1, _SAMPLE - 1, replace=False), self.n - 1)
+            out[j] = self.order[idx]
+        return out
+
+
+def _distinct_rays(L, Rr, S, cos_max=1 - 1e-15):
+    """Rows of S whose five left rays and five right rays are pairwise distinct."""
+    Ls, Rs = L[S], Rr[S]
+    iu = np.triu_indices(_SAMPLE, 1)
+    cl = np.einsum("kai,kbi->kab", Ls, Ls)[:, iu[0], iu[1]]
+    cr = np.einsum("kai,kbi->kab", Rs, Rs)[:, iu[0], iu[1]]
+    return (cl.max(axis=1) < cos_max) & (cr.max(axis=1) < cos_max)
+
+
+# --------------------------------------------------------------------------- SPRT
+def _sprt_threshold(eps, delta, t_m=1e4, m_s=3.4):
+    """Wald's decision threshold A (Chum & Matas 2008, eq. (5)), by fixed-point iteration.
+
+    ``t_m``: time of one five-point solve in units of one Sampson error (about
+    0.5 ms against 50 ns); ``m_s``: hypotheses per subset (about 3.4 measured).
+    """
+    if not (0 < delta < eps < 1):
+        return np.inf
+    C = (1 - delta) * math.log((1 - delta) / (1 - eps)) + delta * math.log(delta / eps)
+    A = 1.0 + t_m * C / m_s
+    for _ in range(20):
+        A = t_m * C / m_s + 1 + math.log(A)
+    return A
+
+
+# --------------------------------------------------------------------------- core
+def robust_orientation(rays_left, rays_right, *, sigma=None, sigma_right=None,
+                       confidence: float = 0.9999, max_iterations: int = None, quality=None,
+                       seed=None, refine: bool = True, threshold: float = 3.0,
+                       max_scale: float = 1.5, batch_size: int = 256, sprt: bool = True,
+                       local_optimization: bool = True, max_std: float = 0.1) -> RobustPoseResult:
+    """Robust relative orientation of ray pairs with gross errors (MAGSAC++-style, LO, SPRT, PROSAC).
+
+    Parameters
+    ----------
+    rays_left, rays_right : array_like (n, 3)
+        Ray directions (any non-zero length), ``n >= 5``.
+    sigma : float or array_like (n,), optional
+        Standard deviation, in **radians**, of each left ray direction (the
+        angular noise; about ``sigma_px / focal_px``).  Values above 0.05 are
+        refused as pixel values.  When None the noise level is estimated:
+        hypotheses are scored with a nominal 1e-3 rad and the final inliers
+        re-classified at ``threshold`` times the robust scale of the residuals.
+    sigma_right : float or array_like (n,), optional
+        The same for the right rays (default ``sigma``).
+    confidence : float, default 0.9999
+        Stop when an all-inlier subset has been drawn with this probability.
+    max_iterations : int, optional
+        Cap on the subsets drawn; default :func:`default_max_iterations`
+        (``confidence`` reached at 30 % inliers: 3,786 for 0.9999).
+    quality : array_like (n,), optional
+        Match scores (higher is better): PROSAC sampling, best pairs first.
+    seed : None, int, SeedSequence or Generator
+        Source of every random choice; same seed, same result.
+    refine : bool, default True
+        Final Gauss-Newton refinement on all inliers (re-classified).
+    threshold : float, default 3.0
+        Inlier bound on ``|z_i|`` (standard deviations).
+    max_scale : float, default 1.5
+        Largest noise scale considered by the quality, in units of ``sigma``:
+        the cut-off of the cost is ``threshold * max_scale``.
+    batch_size : int, default 256
+        Subsets solved per call of the five-point batch solver (the first
+        round has at most 32).
+    sprt : bool, default True
+        Early rejection of hypotheses by the SPRT, in blocks of points.
+    local_optimization : bool, default True
+        LO step on every new best hypothesis.
+    max_std : float, default 0.1
+        Radians: when the first-order standard deviation of the rotation
+        or of the translation direction (per tangent component) exceeds this,
+        the inliers do not determine the pose (status 4; about 5.7 degrees).
+
+    Returns
+    -------
+    RobustPoseResult
+        ``success`` only when the confidence was reached and the inliers
+        determine the pose; otherwise the status says why (the best pose is
+        still returned).
+
+    Raises
+    ------
+    ValueError
+        Naming the argument: rays not (n, 3) finite non-zero, n < 5, ``sigma``
+        not positive or > 0.05 (units), confidence outside (0, 1), etc.
+
+    Notes
+    -----
+    Conventions: OpenCV's (module docstring); ``q, b`` in relori's.
+
+    References
+    ----------
+    See the module docstring: Chum et al. 2003 (LO), Chum & Matas 2005
+    (PROSAC) and 2008 (SPRT, eqs. (2), (5)), Barath et al. 2020 (MAGSAC++).
+
+    Examples
+    --------
+    >>> from relori.rays import synthetic_scene
+    >>> s = synthetic_scene(60, rng=3, noise_px=0.5)
+    >>> res = robust_orientation(s.rays.left, s.rays.right, sigma=0.5 / 800, seed=0)
+    >>> res.success, res.n_inliers > 55
+    (True, True)
+    >>> bool(np.degrees(quat.angle_between(res.q, s.q)) < 1.0)
+    True
+    """
+    t_start = time.perf_counter()
+    L = _validate_rays(rays_left, "rays_left")
+    Rr = _validate_rays(rays_right, "rays_right")
+    if L.shape[0] != Rr.shape[0]:
+        raise ValueError(f"rays_left and rays_right must have the same number of rays, got "
+                         f"{L.shape[0]} and {Rr.shape[0]}")
+    n = L.shape[0]
+    if n < _SAMPLE:
+        raise ValueError(f"at least 5 ray pairs are needed, got {n}")
+    given = sigma is not None
+    if given:
+        sl = _check_sigma(sigma, "sigma", n)
+        _check_radians(sl, "sigma")
+    else:
+        if sigma_right is not None:
+            raise ValueError("sigma_right needs sigma")
+        sl = np.full(n, 1e-3)
+    sr = sl.copy() if sigma_right is None else _check_sigma(sigma_right, "sigma_right", n)
+    _check_radians(sr, "sigma_right")
+    confidence = _check_unit_interval(confidence, "confidence")
+    cap = default_max_iterations(confidence) if max_iterations is None else \
+        _check_positive(max_iterations, "max_iterations", integer=True)
+    threshold = _check_positive(threshold, "threshold")
+    max_scale = _check_positive(max_scale, "max_scale")
+    max_std = _check_positive(max_std, "max_std")
+    batch_size = _check_positive(batch_size, "batch_size", integer=True)
+    order = None
+    if quality is not None:
+        qa = np.asarray(quality)
+        if qa.dtype == object or not np.issubdtype(qa.dtype, np.number) or np.iscomplexobj(qa) \
+                or qa.shape != (n,) or not np.all(np.isfinite(qa)):
+            raise ValueError(f"quality must be a finite real array of shape ({n},)")
+        order = np.argsort(-qa.astype(float), kind="stable")
+    seed_rec = seed if isinstance(seed, (numbers.Integral, type(None))) else None
+    gen = quat.as_generator(seed)
+    from relori.fivepoint import solve_five_point_batch  # noqa: PLC0415 (heavy import)
+
+    vl, vr = sl ** 2, sr ** 2
+    T = threshold * max_scale
+    n_distinct = len(np.unique(np.hstack([L, Rr]), axis=0))
+    if n_distinct < _SAMPLE + 1:
+        return _failure(3, f": {n_distinct} distinct pairs in {n} rows (at least 6 needed)", n,
+                        confidence, cap, sl, sr, seed_rec, t_start)
+    perm = gen.permutation(n)                     # SPRT evaluation order
+    block = 64 if n > 128 else n
+    prosac = _Prosac(order, cap) if order is not None else None
+    t_solve = t_score = t_lo = 0.0
+    drawn = 0
+    n_hyp = n_rej = n_rounds = n_lo = 0
+    best = None                                   # (cost, R, t, n_inliers, inlier mask)
+    required = 2**62
+    delta = 0.05                                  # P(outlier consistent with a bad model)
+    reached = False
+
+    def lo(R, t, c):
+        Rb, tb, cb = R, t, c
+        for _ in range(3):
+            z = _sampson(_essential(Rb, tb)[None], L, Rr, vl, vr)[0]
+            w = _irls_weights(z, T)
+            cand = [(Rb, tb)]
+            if np.count_nonzero(w > 0) >= 8:
+                El = _weighted_linear(L, Rr, w, vl, vr, _essential(Rb, tb))
+                cand.append(_best_decomposition(El, L[w > 0], Rr[w > 0]))
+            improved = False
+            for R0, t0 in cand:
+                R1, t1, _, _ = _gauss_newton(R0, t0, L, Rr, vl, vr, lambda z: _irls_weights(z, T), 5)
+                c1 = float(np.sum(_rho(_sampson(_essential(R1, t1)[None], L, Rr, vl, vr)[0], T)))
+                if c1 < cb - 1e-12:
+                    Rb, tb, cb, improved = R1, t1, c1, True
+            if not improved:
+                break
+        return Rb, tb, cb
+
+    # pairs explained by the best rotation-only model: subsets made only of them are
+    # degenerate for the essential matrix (any baseline fits) and are not solved
+    rot = _rotation_ransac(L, Rr, sl, sr, threshold, gen, k=64)
+    rot_consistent = None if rot is None else rot[1]
+    while drawn < cap:
+        k = min(batch_size, cap - drawn, _MIN_ROUND if best is None and n_rounds == 0 else
+                max(16, required - drawn))
+        S = prosac.draw(gen, k) if prosac is not None else _draw_uniform(gen, n, k)
+        ok = _distinct_rays(L, Rr, S)
+        if rot_consistent is not None:          # all five explained by one rotation: no E
+            ok &= ~np.all(rot_consistent[S], axis=1)
+        S = S[ok]
+        drawn += k
+        n_rounds += 1
+        if not len(S):
+            continue
+        ts = time.perf_counter()
+        results = solve_five_point_batch(L[S], Rr[S], seed=int(gen.integers(2**31)))
+        t_solve += time.perf_counter() - ts
+        ts = time.perf_counter()
+        Rs, bs = [], []
+        for res in results:
+            if res.n_positive:
+                m = res.is_positive
+                Rs.append(res.R[m].real)
+                bs.append(res.b[m].real)
+        if Rs:
+            Rh = np.concatenate(Rs)
+            th = -np.concatenate(bs)
+            th /= np.linalg.norm(th, axis=1, keepdims=True)
+            good = np.all(np.isfinite(Rh), axis=(1, 2)) & np.all(np.isfinite(th), axis=1)
+            Rh, th = Rh[good], th[good]
+            Eh = _essential(Rh, th)
+            H = len(Eh)
+            n_hyp += H
+            cost = np.zeros(H)
+            ninl = np.zeros(H, dtype=int)
+            nscored = np.zeros(H, dtype=int)
+            alive = np.ones(H, dtype=bool)
+            loglam = np.zeros(H)
+            eps_b = best[3] / n if best is not None else 0.0
+            A = _sprt_threshold(eps_b, delta) if (sprt and best is not None) else np.inf
+            la, lr = (math.log(delta / eps_b), math.log((1 - delta) / (1 - eps_b))) \
+                if np.isfinite(A) else (0.0, 0.0)
+            for lo_ in range(0, n, block):
+                idx = perm[lo_:lo_ + block]
+                ia = np.nonzero(alive)[0]
+                if not len(ia):
+                    break
+                z = _sampson(Eh[ia], L[idx], Rr[idx], vl[idx], vr[idx])
+                cost[ia] += _rho(z, T).sum(axis=1)
+                inl = np.abs(z) <= threshold
+                ni = inl.sum(axis=1)
+                ninl[ia] += ni
+                nscored[ia] += len(idx)
+                if np.isfinite(A):
+                    loglam[ia] += ni * la + (len(idx) - ni) * lr
+                    dead = loglam[ia] > math.log(A)
+                    alive[ia[dead]] = False
+            n_rej += int((~alive).sum())
+            if alive.any():
+                cand = np.nonzero(alive)[0]
+                i = int(cand[np.argmin(cost[cand])])
+                # delta: the fraction of pairs consistent with a model, over the models of
+                # the round other than its best (almost all of them wrong)
+                if H > 1:
+                    others = np.arange(H) != i
+                    delta = float(np.clip(np.median(ninl[others] / nscored[others]), 1e-3, 0.5))
+                t_score += time.perf_counter() - ts
+                if best is None or cost[i] < best[0]:
+                    R1, t1, c1 = Rh[i], th[i], float(cost[i])
+                    if local_optimization:
+                        tl = time.perf_counter()
+                        R1, t1, c1 = lo(R1, t1, c1)
+                        n_lo += 1
+                        t_lo += time.perf_counter() - tl
+                    z = _sampson(_essential(R1, t1)[None], L, Rr, vl, vr)[0]
+                    m1 = int(np.count_nonzero(np.abs(z) <= threshold))
+                    if best is None or c1 < best[0]:
+                        best = (c1, R1, t1, m1, np.abs(z) <= threshold)
+                        required = required_iterations(m1 / n, confidence)
+            else:
+                t_score += time.perf_counter() - ts
+        else:
+            t_score += time.perf_counter() - ts
+        if best is not None and prosac is not None:
+            # PROSAC's maximality rule (Chum & Matas 2005, section 2.3): the samples came
+            # from the top-ranked prefix, so its inlier ratio sets the subsets needed
+            top = prosac.order[:prosac.n]
+            required = min(required, required_iterations(
+                np.count_nonzero(best[4][top]) / prosac.n, confidence))
+        if best is not None and drawn >= required:
+            reached = True
+            break
+
+    if best is None:
+        timings = {"solve": t_solve, "score": t_score, "local": t_lo}
+        rot = _rotation_ransac(L, Rr, sl, sr, threshold, gen)
+        if rot is None:
+            return _failure(-1, "", n, confidence, cap, sl, sr, seed_rec, t_start,
+                            n_iterations=drawn, n_hypotheses=n_hyp, n_rounds=n_rounds,
+                            timings=timings)
+        best_rot, inl = rot
+        return _result(best_rot, None, inl, np.full(n, np.nan), 2,
+                       " (no five-point solution; a rotation fits the inliers)", locals(),
+                       t_start, timings)
+
+    # ------------------------------------------------------------ final refinement and checks
+    tl = time.perf_counter()
+    R, t = best[1], best[2]
+    fac = 1.0
+    z = _sampson(_essential(R, t)[None], L, Rr, vl, vr)[0]
+    mask = np.abs(z) <= threshold
+    for _ in range(3 if refine else 0):
+        if mask.sum() < _SAMPLE + 1:
+            break
+        R, t, _, _ = _gauss_newton(R, t, L[mask], Rr[mask], vl[mask] * fac ** 2,
+                                   vr[mask] * fac ** 2, lambda z: np.ones_like(z), 20)
+        z = _sampson(_essential(R, t)[None], L, Rr, vl, vr)[0]
+        if not given:                                 # estimated noise level
+            fac = max(1.4826 * float(np.median(np.abs(z[mask]))), 1e-6)
+        new = np.abs(z) <= threshold * fac
+        if np.array_equal(new, mask):
+            break
+        mask = new
+    if not given:
+        sl, sr, vl, vr = sl * fac, sr * fac, vl * fac ** 2, vr * fac ** 2
+    zf = z / fac
+    inl = np.abs(zf) <= threshold
+    m = int(inl.sum())
+    std, cond = _precision(R, t, L[inl], Rr[inl], vl[inl], vr[inl])
+    t_lo += time.perf_counter() - tl
+    if prosac is None:
+        required = required_iterations(m / n, confidence)
+        reached = reached or drawn >= required
+    timings = {"solve": t_solve, "score": t_score, "local": t_lo}
+
+    # status: the confidence, then what the inliers can determine
+    distinct = len(np.unique(np.hstack([L[inl], Rr[inl]]), axis=0)) if m else 0
+    status, extra = 0, ""
+    if not reached:
+        status = 1
+        extra = (f": {drawn} subsets drawn, {required} needed at the inlier ratio "
+                 f"{m / n:.3f} for confidence {confidence}")
+    if distinct < _SAMPLE + 1:
+        status, extra = 3, f": {distinct} distinct inlier pairs (at least 6 needed)"
+    else:
+        Rrot = _pure_rotation(L[inl], Rr[inl], sl[inl], sr[inl], zf[inl])
+        if Rrot is not None:
+            return _result(Rrot, None, inl, zf, 2, extra, locals(), t_start, timings)
+        nfa, delta_c = _false_alarms(R, t, L, Rr, vl, vr, zf[inl], gen)
+        if nfa >= 1.0:
+            why = (f"{m} inliers of {n}, number of false alarms {nfa:.2g} (chance "
+                   f"consistency of an unrelated pair {delta_c:.3f})")
+            if status == 1:                      # both: the search was short, and it shows
+                extra += f"; and {ROBUST_STATUS[5]}: {why}"
+            else:
+                status, extra = 5, ": " + why
+        elif status == 0 and (not np.all(np.isfinite(std)) or np.max(std) > max_std):
+            status = 4
+            extra = (f": standard deviations (rad) of the rotation "
+                     f"{np.array2string(std[:3], precision=2)} and of the translation direction "
+                     f"{np.array2string(std[3:], precision=2)}, max_std {max_std}; condition {cond:.2e}")
+    return _result(R, t, inl, zf, status, extra, locals(), t_start, timings)
+
+
+def _result(R, t, inl, z, status, extra, v, t_start, timings):
+    """The result from the rotation, the translation (None: undetermined) and the run's variables."""
+    timings = dict(timings)
+    timings["total"] = time.perf_counter() - t_start
+    n = len(inl)
+    m = int(inl.sum())
+    if t is None:
+        t = np.full(3, np.nan)
+        E = np.full((3, 3), np.nan)
+    else:
+        E = _essential(R, t)
+    std = v.get("std", np.full(5, np.nan))
+    return RobustPoseResult(
+        R=R, t=t, E=E, q=quat.canonical(quat.from_matrix(R)), b=-t, inliers=inl, residuals=z,
+        n_inliers=m, inlier_ratio=m / n, success=status == 0, status=status,
+        message=ROBUST_STATUS[status] + extra, confidence=v["confidence"],
+        confidence_reached=bool(v["reached"]), n_iterations=v["drawn"],
+        required_iterations=int(v["required"]),
+        max_iterations=v["cap"], n_hypotheses=v["n_hyp"], n_rejected=v["n_rej"],
+        n_rounds=v["n_rounds"], n_local_optimizations=v["n_lo"], sigma=v["sl"],
+        sigma_right=v["sr"], scale=float(v.get("fac", 1.0)) if not v["given"] else
+        (1.4826 * float(np.median(np.abs(z[inl]))) if m else float("nan")),
+        rotation_std=float(np.sqrt(np.sum(std[:3] ** 2))),
+        translation_std=float(np.sqrt(np.sum(std[3:] ** 2))),
+        condition=float(v.get("cond", np.inf)), seed=v["seed_rec"], timings=timings)
+
+
+def _false_alarms(R, t, L, Rr, vl, vr, z_inl, gen, n_perm=8, n_out=10):
+    """ORSA's number of false alarms of the inlier set (Moisan & Stival 2004, section 3).
+
+    The chance ``delta(e)`` that an unrelated pair has ``|z| <= e`` under the
+    model is measured on the data themselves: left rays paired with the right
+    rays of random permutations.  With the inliers' ``|z|`` sorted, ``e_k``
+    the ``k``-th, ``NFA = min_k n_out (n - 5) C(n, k) C(k, 5) delta(e_k)^(k - 5)``,
+    ``n_out = 10`` real essential matrices per sample at most; the inliers
+    are meaningful when ``NFA < 1`` (every subset counted, not just those drawn:
+    conservative, and it also covers the local optimisation).  Returns
+    ``(NFA, delta(e_m))``.
+    """
+    from scipy.special import gammaln  # noqa: PLC0415
+
+    n = len(L)
+    m = len(z_inl)
+    if m <= _SAMPLE:
+        return float("inf"), float("nan")
+    idx = np.concatenate([gen.permutation(n) for _ in range(n_perm)])
+    left = np.tile(np.arange(n), n_perm)
+    keep = idx != left
+    zs = np.sort(np.abs(_sampson(_essential(R, t)[None], L[left[keep]], Rr[idx[keep]],
+                                 vl[left[keep]], vr[idx[keep]])[0]))
+    e = np.sort(np.abs(z_inl))
+    k = np.arange(1, m + 1)
+    delta = (np.searchsorted(zs, e, side="right") + 1) / (len(zs) + 2)
+    lc = lambda a, b: gammaln(a + 1) - gammaln(b + 1) - gammaln(a - b + 1)  # noqa: E731
+    log_nfa = (np.log(n_out * (n - _SAMPLE)) + lc(n, k) + lc(k, _SAMPLE)
+               + (k - _SAMPLE) * np.log(delta))[_SAMPLE:]
+    return float(np.exp(min(np.min(log_nfa), 700.0))), float(delta[-1])
+
+
+def _precision(R, t, L, Rr, vl, vr):
+    """Standard deviations (rad) of ``(omega, tau)`` from the inverse normal matrix, its condition."""
+    if len(L) < _SAMPLE:
+        return np.full(5, np.inf), float("inf")
+    _, J = _sampson_jacobian(R, t, _tangent_basis(t), L, Rr, vl, vr)
+    H = J.T @ J
+    with np.errstate(all="ignore"):
+        cond = float(np.linalg.cond(H))
+        if not np.isfinite(cond) or cond > 1.0 / np.finfo(float).eps:
+            return np.full(5, np.inf), cond
+        return np.sqrt(np.clip(np.diag(np.linalg.inv(H)), 0.0, None)), cond
+
+
+def _kabsch(L, Rr, w):
+    """Rotations ``R`` minimising ``sum w |r - R l|^2`` (batched over leading axes)."""
+    U, _, Vt = np.linalg.svd(np.einsum("...m,...mi,...mj->...ij", w, Rr, L))
+    d = np.sign(np.linalg.det(U @ Vt))
+    D = np.ones(U.shape[:-2] + (3,))
+    D[..., 2] = np.where(d == 0, 1.0, d)
+    return (U * D[..., None, :]) @ Vt
+
+
+def _rotation_ransac(L, Rr, sl, sr, threshold, gen, k=256):
+    """A rotation explaining at least 6 distinct pairs (two-pair Kabsch hypotheses), or None."""
+    n = len(L)
+    w = 1.0 / (sl ** 2 + sr ** 2)
+    S = gen.integers(0, n, size=(k, 2))
+    S = S[S[:, 0] != S[:, 1]]
+    if not len(S):
+        return None
+    Rh = _kabsch(L[S], Rr[S], w[S])
+    m = L[None] @ Rh.transpose(0, 2, 1)
+    ang2 = np.sum(_cross(m, Rr[None]) ** 2, axis=2) * w
+    ok = (ang2 <= 2.0 * threshold ** 2) & (np.einsum("hmi,mi->hm", m, Rr) > 0)
+    i = int(np.argmax(ok.sum(axis=1)))
+    inl = ok[i]
+    for _ in range(3):
+        if inl.sum() < 3:
+            return None
+        R = _kabsch(L[inl], Rr[inl], w[inl])
+        mm = L @ R.T
+        new = (np.sum(_cross(mm, Rr) ** 2, axis=1) * w <= 2.0 * threshold ** 2) & \
+            (np.einsum("mi,mi->m", mm, Rr) > 0)
+        if np.array_equal(new, inl):
+            break
+        inl = new
+    if len(np.unique(np.hstack([L[inl], Rr[inl]]), axis=0)) < _SAMPLE + 1:
+        return None
+    return R, inl
+
+
+def _failure(status, extra, n, confidence, cap, sl, sr, seed, t_start, n_iterations=0,
+             n_hypotheses=0, n_rounds=0, timings=None):
+    """A result without a pose (NaN arrays) and its status."""
+    timings = dict(timings or {"solve": 0.0, "score": 0.0, "local": 0.0})
+    timings["total"] = time.perf_counter() - t_start
+    nan = np.full(3, np.nan)
+    return RobustPoseResult(
+        R=np.full((3, 3), np.nan), t=nan, E=np.full((3, 3), np.nan), q=np.full(4, np.nan),
+        b=nan.copy(), inliers=np.zeros(n, dtype=bool), residuals=np.full(n, np.inf),
+        n_inliers=0, inlier_ratio=0.0, success=False, status=status,
+        message=ROBUST_STATUS[status] + extra, confidence=confidence, confidence_reached=False,
+        n_iterations=n_iterations, required_iterations=2**62, max_iterations=cap,
+        n_hypotheses=n_hypotheses, n_rejected=0, n_rounds=n_rounds, n_local_optimizations=0,
+        sigma=sl, sigma_right=sr, scale=float("nan"), rotation_std=float("nan"),
+        translation_std=float("nan"), condition=float("inf"), seed=seed,
+        timings=timings)
+
+
+def _pure_rotation(L, Rr, sl, sr, z, level=1e-3):
+    """The rotation ``r ~ R l`` (Kabsch) when it explains the pairs as well as ``E`` does, else None.
+
+    A likelihood-ratio test of the pure rotation against the general pose:
+    the rotation's angular residuals ``u_i^2 = |R l x r|^2 / (s_l^2 + s_r^2)``
+    have two degrees of freedom each (``2m - 3`` in all), the Sampson errors
+    ``z`` one (``m - 5``), so ``(sum u^2 - sum z^2) / s^2`` is chi-square with
+    ``m + 2`` degrees of freedom under a pure rotation, ``s^2 = sum z^2 /
+    (m - 5)`` the variance factor of the general fit (floored at 1e-4, so
+    that noise-free data are judged on the residuals' size).  The pure rotation is kept
+    when the test does not reject it at ``level``.
+    """
+    from scipy.stats import chi2  # noqa: PLC0415
+
+    m = len(L)
+    w = 1.0 / (sl ** 2 + sr ** 2)
+    R = _kabsch(L, Rr, w)
+    mm = L @ R.T
+    u2 = float(np.sum(np.sum(_cross(mm, Rr) ** 2, axis=1) * w))
+    z2 = float(np.sum(z * z))
+    s2 = max(z2 / max(m - 5, 1), 1e-4)
+    if (u2 - z2) / s2 <= chi2.ppf(1 - level, m + 2) and np.all(np.einsum("ij,ij->i", mm, Rr) > 0):
+        return R
+    return None
+
+
+# --------------------------------------------------------------------------- pixels
+def estimate_relative_pose(points1, points2, K1, K2=None, *, sigma_px: float = 1.0,
+                           confidence: float = 0.9999, max_iterations: int = None, quality=None,
+                           seed=None, refine: bool = True, **options) -> RobustPoseResult:
+    """Robust relative pose from pixel correspondences (a drop-in for OpenCV / PoseLib).
+
+    Parameters
+    ----------
+    points1, points2 : array_like (n, 2)
+        Pixel coordinates in the first (left) and second (right) image.
+    K1 : array_like (3, 3)
+        Intrinsic matrix of the first camera (upper triangular, positive
+        focal lengths and ``K[2, 2] > 0``).
+    K2 : array_like (3, 3), optional
+        Of the second camera; default ``K1``.
+    sigma_px : float, default 1.0
+        Standard deviation of the pixel noise (> 0, finite); converted per
+        ray into radians through ``K`` (the RMS of the two singular values of
+        the Jacobian of the unit ray with respect to the pixel).
+    confidence, max_iterations, quality, seed, refine
+        As in :func:`robust_orientation`.
+    **options
+        ``threshold``, ``max_scale``, ``batch_size``, ``sprt``,
+        ``local_optimization``, ``max_std`` of :func:`robust_orientation`.
+
+    Returns
+    -------
+    RobustPoseResult
+        ``R, t`` with ``x2 ~ R x1 + t``, ``E``, the inlier mask.
+
+    Raises
+    ------
+    ValueError
+        Naming the argument: pixels not (n, 2) finite, ``K`` not a pinhole
+        intrinsic matrix with positive focal lengths, ``sigma_px`` not positive
+        and finite, and as :func:`robust_orientation`.
+
+    Notes
+    -----
+    Conventions: OpenCV's.  The one-line equivalents:
+
+    * ``E, mask = cv2.findEssentialMat(p1, p2, K, cv2.RANSAC, 0.999, 1.0)`` then
+      ``_, R, t, mask = cv2.recoverPose(E, p1, p2, K, mask=mask)`` is
+      ``res = estimate_relative_pose(p1, p2, K)`` with ``res.E, res.R,
+      res.t[:, None], res.inliers`` (OpenCV's ``t`` has shape (3, 1), its mask
+      is uint8).
+    * ``pose, info = poselib.estimate_relative_pose(p1, p2, cam1, cam2)`` is
+      ``res = estimate_relative_pose(p1, p2, K1, K2)`` with ``pose.R = res.R``,
+      ``pose.t = res.t``, ``info["inliers"] = res.inliers``.
+
+    References
+    ----------
+    Hartley & Zisserman (2003) section 6.1 (rays from pixels); see
+    :func:`robust_orientation`.
+
+    Examples
+    --------
+    >>> from relori.rays import synthetic_scene
+    >>> s = synthetic_scene(50, rng=1, noise_px=0.7)
+    >>> res = estimate_relative_pose(s.left_px, s.right_px, s.K, seed=0)
+    >>> res.success, bool(np.degrees(quat.angle_between(res.q, s.q)) < 0.5)
+    (True, True)
+    >>> bool(np.allclose(res.t, -s.b / np.linalg.norm(s.b), atol=0.05))
+    True
+    """
+    p1 = _validate_pixels(points1, "points1")
+    p2 = _validate_pixels(points2, "points2")
+    if p1.shape[0] != p2.shape[0]:
+        raise ValueError(f"points1 and points2 must have the same number of points, got "
+                         f"{p1.shape[0]} and {p2.shape[0]}")
+    Ka = _check_pinhole(K1, "K1")
+    Kb = Ka if K2 is None else _check_pinhole(K2, "K2")
+    if not isinstance(sigma_px, numbers.Real) or isinstance(sigma_px, bool) \
+            or not np.isfinite(sigma_px) or sigma_px <= 0:
+        raise ValueError(f"sigma_px must be a positive finite number (pixels), got {sigma_px!r}")
+    L, sl = _rays_and_sigma(p1, Ka, float(sigma_px))
+    Rr, sr = _rays_and_sigma(p2, Kb, float(sigma_px))
+    return robust_orientation(L, Rr, sigma=sl, sigma_right=sr, confidence=confidence,
+                              max_iterations=max_iterations, quality=quality, seed=seed,
+                              refine=refine, **options)
+
+
+def _check_pinhole(K, name):
+    K = _validate_K(K, name)
+    if K[0, 0] <= 0 or K[1, 1] <= 0 or K[2, 2] <= 0 or np.any(K[[1, 2, 2], [0, 0, 1]] != 0):
+        raise ValueError(f"{name} must be a pinhole intrinsic matrix (upper triangular, positive "
+                         f"focal lengths K[0, 0], K[1, 1] and K[2, 2] > 0), got {K.tolist()}")
+    return K
+
+
+def _rays_and_sigma(px, K, sigma_px):
+    """Unit rays through pixels and their angular standard deviations (radians)."""
+    h = np.column_stack([px, np.ones(len(px))])
+    v = np.linalg.solve(K, h.T).T
+    nv = np.linalg.norm(v, axis=1)
+    u = v / nv[:, None]
+    Kinv2 = np.linalg.inv(K)[:, :2]                           # d v / d pixel
+    J = (Kinv2[None] - u[:, :, None] * (u @ Kinv2)[:, None, :]) / nv[:, None, None]
+    s = sigma_px * np.sqrt(0.5 * np.einsum("nij,nij->n", J, J))
+    return u, s

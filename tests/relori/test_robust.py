@@ -1,0 +1,241 @@
+"""Robust relative pose (relori.robust): accuracy, inlier masks, honest statuses, bad input.
+
+Errors are bounded by multiples of the first-order standard deviations the
+result reports (``rotation_std``, ``translation_std``), which derive from the
+pixel noise; noise-free residuals by machine epsilon times the size of the
+terms.  Scenes are seeded, so every failure reproduces.
+"""
+
+import threading
+
+import numpy as np
+import pytest
+
+from relori import quaternion as quat
+from relori.critical import critical_scene
+from relori.rays import camera_matrix, from_pixels, project, synthetic_scene
+from relori.robust import (ROBUST_STATUS, default_max_iterations, estimate_relative_pose,
+                           required_iterations, robust_orientation, sampson_errors)
+from tests.conftest import EPS
+
+K = camera_matrix(800.0, (640, 480))
+
+
+def _with_outliers(n, ratio, seed, noise=0.5):
+    g = np.random.default_rng(seed)
+    s = synthetic_scene(n, rng=g, noise_px=noise)
+    p2 = np.array(s.right_px)
+    k = int(round(ratio * n))
+    idx = g.choice(n, k, replace=False)
+    p2[idx] = np.column_stack([g.uniform(0, 640, k), g.uniform(0, 480, k)])
+    inlier = np.ones(n, dtype=bool)
+    inlier[idx] = False
+    return s, np.array(s.left_px), p2, inlier
+
+
+def _angle_deg(R1, R2):
+    return float(np.degrees(np.arccos(np.clip((np.trace(R1.T @ R2) - 1) / 2, -1, 1))))
+
+
+def _t_err(t, s):
+    tt = -np.asarray(s.b) / np.linalg.norm(s.b)
+    return float(np.arccos(np.clip(t @ tt, -1, 1)))
+
+
+# --------------------------------------------------------------------------- accuracy
+@pytest.mark.parametrize("ratio,seed", [(0.0, 1), (0.5, 2)])
+def test_recovers_known_pose(ratio, seed):
+    s, p1, p2, inlier = _with_outliers(120, ratio, seed)
+    r = estimate_relative_pose(p1, p2, s.K, sigma_px=0.5, seed=0)
+    assert r.success and r.status == 0 and r.confidence_reached
+    # first-order standard deviations from the noise: a 6-sigma bound
+    assert np.radians(_angle_deg(r.R, s.R)) <= 6 * r.rotation_std
+    assert _t_err(r.t, s) <= 6 * r.translation_std
+    # and those deviations are of the size the noise implies (0.5 px at f = 800)
+    assert r.rotation_std < 20 * 0.5 / 800
+    # the inlier mask: almost every true inlier, few outliers (chance consistency)
+    assert np.mean(r.inliers[inlier]) >= 0.95
+    if ratio:
+        assert np.mean(r.inliers[~inlier]) <= 0.1
+    assert r.n_inliers == int(r.inliers.sum()) and r.inliers.dtype == bool
+
+
+def test_opencv_conventions_noise_free():
+    s = synthetic_scene(40, rng=7)
+    r = estimate_relative_pose(s.left_px, s.right_px, s.K, seed=1)
+    assert r.success
+    x1 = np.column_stack([s.left_px, np.ones(40)]) @ np.linalg.inv(s.K).T
+    x2 = np.column_stack([s.right_px, np.ones(40)]) @ np.linalg.inv(s.K).T
+    # x2^T E x1 = 0: rounding of products of O(|x1| |x2| |E|) terms, amplified by the
+    # condition of the pose (the five-point roots and the refinement)
+    scale = np.linalg.norm(x1, axis=1) * np.linalg.norm(x2, axis=1)
+    res = np.abs(np.einsum("ij,jk,ik->i", x2, r.E, x1)) / scale
+    assert np.max(res[r.inliers]) <= 1e3 * EPS * np.sqrt(r.condition)
+    # R, t against the truth: x2 ~ R x1 + t with t = -b (unit)
+    tt = -np.asarray(s.b) / np.linalg.norm(s.b)
+    assert np.max(np.abs(r.R - s.R)) <= 1e3 * EPS * np.sqrt(r.condition)
+    assert np.max(np.abs(r.t - tt)) <= 1e3 * EPS * np.sqrt(r.condition)
+    E = np.array([[0, -tt[2], tt[1]], [tt[2], 0, -tt[0]], [-tt[1], tt[0], 0]]) @ s.R
+    assert np.allclose(r.E, E / np.linalg.norm(E), atol=1e3 * EPS * np.sqrt(r.condition))
+    assert np.allclose(r.b, -r.t) and np.allclose(quat.to_matrix(r.q), r.R)
+    assert np.all(r.inliers)
+    # the Sampson errors the result reports are those of sampson_errors
+    z = sampson_errors(r.E, from_pixels(s.left_px, s.right_px, s.K).left,
+                       from_pixels(s.left_px, s.right_px, s.K).right, r.sigma, r.sigma_right)
+    assert np.allclose(z, r.residuals, rtol=1e-6, atol=1e-9)
+
+
+def test_rays_api_and_estimated_noise_level():
+    s, p1, p2, inlier = _with_outliers(100, 0.3, 3, noise=0.8)
+    rays = from_pixels(p1, p2, s.K)
+    r = robust_orientation(rays.left, rays.right, seed=0)          # sigma unknown
+    assert r.success
+    # the estimated ray noise: 0.8 px at f = 800 is 1e-3 rad (up to the image-centre factor)
+    assert 0.6e-3 < np.median(r.sigma) < 1.3e-3
+    assert np.radians(_angle_deg(r.R, s.R)) <= 6 * r.rotation_std
+    assert np.mean(r.inliers[inlier]) >= 0.95
+
+
+def test_quality_ordering_accepted():
+    s, p1, p2, inlier = _with_outliers(100, 0.6, 4)
+    quality = inlier + 0.1 * np.random.default_rng(0).random(100)   # good matches score higher
+    r = estimate_relative_pose(p1, p2, s.K, sigma_px=0.5, quality=quality, seed=0)
+    u = estimate_relative_pose(p1, p2, s.K, sigma_px=0.5, seed=0, max_iterations=40)
+    assert r.success and np.radians(_angle_deg(r.R, s.R)) <= 6 * r.rotation_std
+    # PROSAC draws the best-scored pairs first: a clean subset comes at once
+    assert r.n_iterations <= 64 < required_iterations(0.4, 0.9999)
+    assert not u.success                 # uniform sampling under the same small cap does not
+    with pytest.raises(ValueError, match="quality"):
+        estimate_relative_pose(p1, p2, s.K, quality=quality[:-1])
+
+
+# --------------------------------------------------------------------------- budget and determinism
+def test_budget_rule():
+    assert default_max_iterations(0.9999) == required_iterations(0.3, 0.9999)
+    c = 0.9999
+    k = default_max_iterations(c)
+    assert 1 - (1 - 0.3 ** 5) ** k >= c > 1 - (1 - 0.3 ** 5) ** (k - 1)
+    assert required_iterations(1.0, c) == 1
+
+
+def test_confidence_cap_is_not_success():
+    s, p1, p2, _ = _with_outliers(100, 0.7, 5)
+    r = estimate_relative_pose(p1, p2, s.K, seed=0, max_iterations=20)
+    assert not r.success and r.status == 1 and not r.confidence_reached
+    assert r.n_iterations == 20 and r.required_iterations > 20
+    assert "max_iterations" in r.message and np.all(np.isfinite(r.R))   # the pose is returned
+
+
+def test_same_seed_same_result():
+    s, p1, p2, _ = _with_outliers(80, 0.4, 6)
+    a = estimate_relative_pose(p1, p2, s.K, seed=11)
+    b = estimate_relative_pose(p1, p2, s.K, seed=11)
+    assert np.array_equal(a.R, b.R) and np.array_equal(a.t, b.t)
+    assert np.array_equal(a.inliers, b.inliers) and a.n_iterations == b.n_iterations
+
+
+def test_threads_give_the_serial_results():
+    s, p1, p2, _ = _with_outliers(60, 0.3, 8)
+    state = np.random.get_state()[1].copy()
+    serial = [estimate_relative_pose(p1, p2, s.K, seed=k) for k in range(3)]
+    out = [None] * 3
+
+    def work(k):
+        out[k] = estimate_relative_pose(p1, p2, s.K, seed=k)
+
+    threads = [threading.Thread(target=work, args=(k,)) for k in range(3)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for a, b in zip(serial, out):
+        assert np.array_equal(a.R, b.R) and np.array_equal(a.inliers, b.inliers)
+    assert np.array_equal(np.random.get_state()[1], state)      # no global state used
+
+
+# --------------------------------------------------------------------------- undetermined answers
+def test_copies_and_few_distinct_pairs():
+    s = synthetic_scene(20, rng=0, noise_px=0.5)
+    L, R = s.rays.left, s.rays.right
+    r = robust_orientation(np.repeat(L[:1], 20, 0), np.repeat(R[:1], 20, 0), sigma=1e-3, seed=0)
+    assert not r.success and r.status == 3 and np.all(np.isnan(r.R))
+    r = robust_orientation(np.tile(L[:4], (5, 1)), np.tile(R[:4], (5, 1)), sigma=1e-3, seed=0)
+    assert not r.success and r.status == 3
+
+
+def _pure_rotation(noise, seed=1):
+    g = np.random.default_rng(seed)
+    q = quat.from_axis_angle(g.standard_normal(3), 0.2)
+    P = np.column_stack([g.uniform(-2, 2, 60), g.uniform(-1.5, 1.5, 60), g.uniform(4, 8, 60)])
+    p1 = project(P, K) + noise * g.standard_normal((60, 2))
+    p2 = project(P @ quat.to_matrix(q).T, K) + noise * g.standard_normal((60, 2))
+    return q, p1, p2
+
+
+def test_pure_rotation_noise_free():
+    q, p1, p2 = _pure_rotation(0.0)
+    r = estimate_relative_pose(p1, p2, K, seed=0)
+    assert not r.success and r.status == 2
+    assert np.all(np.isnan(r.t)) and np.all(np.isnan(r.E))         # the baseline is undetermined
+    # the rotation is determined: rounding only (Kabsch on rays of O(1) size)
+    assert np.max(np.abs(r.R - quat.to_matrix(q))) <= 1e3 * EPS
+
+
+def test_pure_rotation_noisy_returns_the_rotation():
+    q, p1, p2 = _pure_rotation(0.5)
+    r = estimate_relative_pose(p1, p2, K, sigma_px=0.5, seed=0)
+    assert not r.success and r.status == 2 and np.all(np.isnan(r.t))
+    # well determined: 0.5 px noise over 60 pairs, far below a degree
+    assert _angle_deg(r.R, quat.to_matrix(q)) < 0.1
+
+
+def test_tiny_baseline_not_success():
+    s = synthetic_scene(80, rng=3, noise_px=0.5, baseline_length=1e-3)
+    r = estimate_relative_pose(s.left_px, s.right_px, s.K, sigma_px=0.5, seed=0)
+    assert not r.success and r.status in (2, 4)
+
+
+def test_critical_hyperboloid_not_success():
+    c = critical_scene(60, rng=0)
+    # eight subsets (all inliers: confidence reached); each solve on exactly critical data
+    # is slow (singular endpoints re-tracked)
+    r = estimate_relative_pose(c.left_px, c.right_px, c.K, sigma_px=0.5, seed=0, max_iterations=8)
+    assert r.confidence_reached
+    assert not r.success and r.status == 4
+    assert ROBUST_STATUS[4] in r.message
+
+
+# --------------------------------------------------------------------------- bad input
+def test_sigma_units():
+    s = synthetic_scene(10, rng=0)
+    with pytest.raises(ValueError, match="radians"):
+        robust_orientation(s.rays.left, s.rays.right, sigma=0.5)
+    with pytest.raises(ValueError, match="radians"):
+        robust_orientation(s.rays.left, s.rays.right, sigma=1e-3, sigma_right=1.0)
+    for bad in (0.0, -1.0, np.nan, np.inf, True, "1"):
+        with pytest.raises(ValueError, match="sigma_px"):
+            estimate_relative_pose(s.left_px, s.right_px, s.K, sigma_px=bad)
+    with pytest.raises(ValueError, match="sigma"):
+        robust_orientation(s.rays.left, s.rays.right, sigma=-1e-3)
+
+
+def test_bad_input():
+    s = synthetic_scene(10, rng=0)
+    Kneg = np.array(s.K)
+    Kneg[0, 0] = -Kneg[0, 0]
+    with pytest.raises(ValueError, match="K1"):
+        estimate_relative_pose(s.left_px, s.right_px, Kneg)
+    with pytest.raises(ValueError, match="K2"):
+        estimate_relative_pose(s.left_px, s.right_px, s.K, Kneg)
+    with pytest.raises(ValueError, match="rays_left"):
+        robust_orientation(s.rays.left + 1j, s.rays.right, sigma=1e-3)
+    with pytest.raises(ValueError, match="5 ray pairs"):
+        robust_orientation(s.rays.left[:4], s.rays.right[:4], sigma=1e-3)
+    with pytest.raises(ValueError, match="same number"):
+        estimate_relative_pose(s.left_px, s.right_px[:9], s.K)
+    with pytest.raises(ValueError, match="points1"):
+        estimate_relative_pose(np.zeros((10, 3)), s.right_px, s.K)
+    for name, value in (("confidence", 1.0), ("confidence", 0.0), ("max_iterations", 0),
+                        ("max_iterations", 2.5), ("threshold", -1.0)):
+        with pytest.raises(ValueError, match=name):
+            estimate_relative_pose(s.left_px, s.right_px, s.K, **{name: value})
