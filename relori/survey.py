@@ -145,18 +145,19 @@ def chunk_instances(kind: str, seed: int, chunk: int, size: int, *, critical_for
             np.stack([s.q for s in sc]))
 
 
-def _n_essential(E_real):
+def _n_essential(E_real, k):
     """Distinct real essential matrices per instance, as :attr:`FivePointResult.n_essential`
     (greedy in solution order, up to sign, within 1e-6), vectorised over the instances that
     have the same number of real solutions.
 
-    E_real : list of arrays (k_i, 9), the real solutions' essential matrices of each instance.
+    E_real : (sum k, 9), the real solutions' essential matrices, instance after instance;
+    k : (m,) their number per instance.
     """
-    out = np.zeros(len(E_real), dtype=np.int64)
-    k = np.array([len(e) for e in E_real], dtype=np.int64)
+    out = np.zeros(len(k), dtype=np.int64)
+    start = np.concatenate([[0], np.cumsum(k)[:-1]]).astype(np.int64)
     for r in np.unique(k[k > 0]):
         idx = np.nonzero(k == r)[0]
-        Ep = np.stack([E_real[i] for i in idx])                      # (g, r, 9)
+        Ep = E_real[start[idx][:, None] + np.arange(r)]                 # (g, r, 9)
         close = np.minimum(np.linalg.norm(Ep[:, :, None] - Ep[:, None], axis=-1),
                            np.linalg.norm(Ep[:, :, None] + Ep[:, None], axis=-1)) < 1e-6
         kept = np.zeros((len(idx), r), dtype=bool)
@@ -166,30 +167,35 @@ def _n_essential(E_real):
     return out
 
 
+def _per_instance(mask, owner, m):
+    return np.bincount(owner[mask], minlength=m).astype(np.int64)
+
+
 def _summarize(res, left, right, truth, lo):
     """Aggregates of one chunk's results (plain numpy arrays; the content of a chunk file)."""
     m = len(res)
-    E = [None] * m
-    status = np.empty(m, dtype=object)
-    n_real = np.empty(m, dtype=np.int64)
-    n_pos = np.empty(m, dtype=np.int64)
-    steps = 0
+    length = np.fromiter((len(r.q) for r in res), dtype=np.int64, count=m)
+    owner = np.repeat(np.arange(m), length)                     # instance of each solution
+    cat = (lambda name: np.concatenate([getattr(r, name) for r in res]) if length.sum()
+           else np.zeros(0, dtype=bool))
+    real, positive, singular = cat("is_real"), cat("is_positive"), cat("is_singular")
+    n_real = _per_instance(real, owner, m)
+    n_pos = _per_instance(positive, owner, m)
+    n_sing = _per_instance(singular, owner, m)
+    jd, jr, nf, steps = (np.fromiter((getattr(r, a) for r in res), dtype=np.int64, count=m)
+                         for a in ("jumps_detected", "jumps_repaired", "n_failed", "n_steps"))
+    # FivePointResult.status without building its message: "ok" exactly when 20 non-singular
+    # solutions, no singular endpoint, no unrepaired jump and no failed path
+    is_ok = (length >= 20) & (n_sing == 0) & (jd <= jr) & (nf == 0)
+    status = np.where(is_ok, "ok", "degenerate").astype(object)
     found = 0
-    for i, r in enumerate(res):
-        real = r.is_real
-        E[i] = r.E[real].real.reshape(-1, 9)
-        # FivePointResult.status without building its message: "ok" exactly when 20 non-singular
-        # solutions, no singular endpoint, no unrepaired jump and no failed path
-        ok = (len(r.q) >= 20 and not r.is_singular.any() and r.jumps_detected <= r.jumps_repaired
-              and not r.n_failed)
-        status[i] = "ok" if ok else "degenerate"
-        n_real[i] = np.count_nonzero(real)
-        n_pos[i] = np.count_nonzero(r.is_positive)
-        steps += r.n_steps
-        if truth is not None:
+    if truth is not None:
+        for i, r in enumerate(res):
             qs = r.q[r.is_positive].real
             found += bool(len(qs) and np.min(quat.angle_between(qs, truth[i])) < TRUTH_TOL)
-    n_ess = _n_essential(E)
+    E = cat("E")[real].real.reshape(-1, 9) if real.any() else np.zeros((0, 9))
+    n_ess = _n_essential(E, n_real)
+    steps = int(steps.sum())
     bad = np.nonzero(status != "ok")[0]
     names, counts = np.unique(status.astype(str), return_counts=True)
     bins = MAX_COUNT + 1
@@ -623,12 +629,7 @@ def connect(scheduler=None, *, workers=None, timeout: float = 10.0):
         k = int(workers) if workers is not None else max(1, len(os.sched_getaffinity(0))
                                                          if hasattr(os, "sched_getaffinity") else os.cpu_count())
         import dask
-        # the workers' statistical profiler samples every thread's stack 100 times a second
-        # (with the GIL), which slows this Python-heavy work.  And no
-        # MALLOC_TRIM_THRESHOLD_ in the workers' environment: set, it turns off glibc's dynamic
-        # mmap threshold, and every large numpy temporary becomes a fresh mmap (page faults)
-        with dask.config.set({"distributed.worker.profile.enabled": False,
-                              "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+        with dask.config.set(_QUIET_CLUSTER):
             # no dashboard; the scheduler's HTTP endpoints on a free port (not 8787, which
             # another cluster of this machine may hold)
             cluster = distributed.LocalCluster(n_workers=k, threads_per_worker=1, processes=True,
@@ -651,6 +652,20 @@ def connect(scheduler=None, *, workers=None, timeout: float = 10.0):
             raise ConnectionError(f"workers: {have} of {workers} workers joined the scheduler at "
                                   f"{scheduler} within {timeout:g} s") from None
     return client, None
+
+
+#: Settings of the LocalCluster started by :func:`connect`.  The workers' statistical profiler
+#: samples every thread's stack 100 times a second and the event loops' tick monitor wakes
+#: 50 times a second, each taking the GIL from the computing thread; the nanny polls its
+#: worker's memory 10 times a second; and MALLOC_TRIM_THRESHOLD_ in the workers' environment
+#: turns off glibc's dynamic mmap threshold (every large numpy temporary a fresh mmap, with
+#: its page faults).  Together about a tenth more time per chunk on this machine.
+_QUIET_CLUSTER = {"distributed.worker.profile.enabled": False,
+                  "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+                  "distributed.admin.tick.interval": "500ms", "distributed.admin.tick.limit": "30s",
+                  "distributed.worker.memory.monitor-interval": "1s",
+                  "distributed.admin.system-monitor.interval": "2s",
+                  "distributed.admin.system-monitor.gil.enabled": False}
 
 
 class _LocalProcess:

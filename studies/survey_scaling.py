@@ -12,7 +12,10 @@ the results and, without ``--no-files``, writing one ``.npz`` per chunk.
 Measurements are interleaved (loop, survey 1 worker, survey 2 workers, ...)
 ``--reps`` times and the ratios are taken within a repetition, since the
 machine is shared.  Overhead = time per instance of the survey on one worker
-/ that of the loop - 1 (goal: <= 10% at chunks of 10^4).  Every survey's
+/ that of the loop - 1 (goal: <= 10% at chunks of 10^4), in wall time and in
+CPU seconds (user + system of this process with the scheduler, the workers
+and their nannies, against the loop's process: less sensitive to the other
+sessions' load than wall time).  Every survey's
 histogram must equal the loop's (checked).
 
 Part 2, one large system.  The (b, q) system of IJCV (67) of one random-ray
@@ -63,12 +66,34 @@ def plain_loop(n, chunk, seed):
     return time.perf_counter() - t, hist
 
 
+def _cpu_seconds(pids):
+    """User + system CPU seconds of processes (all their threads)."""
+    import psutil
+    tot = 0.0
+    for pid in pids:
+        c = psutil.Process(pid).cpu_times()
+        tot += c.user + c.system
+    return tot
+
+
+def _cluster_pids(client):
+    """This process (client and scheduler), the workers and their nannies."""
+    import os
+
+    import psutil
+    w = list(client.run(os.getpid).values())
+    return [os.getpid()] + w + [psutil.Process(p).parent().pid for p in w]
+
+
 def _survey_run(client, n, chunk, seed, files):
+    """(wall seconds, CPU seconds of every process of the cluster, SurveyResult)."""
     out = tempfile.mkdtemp(prefix="survey_scaling_") if files else None
+    pids = _cluster_pids(client)
     try:
+        c0 = _cpu_seconds(pids)
         t = time.perf_counter()
         s = survey("random-rays", n, seed=seed, chunk_size=chunk, client=client, out=out)
-        return time.perf_counter() - t, s
+        return time.perf_counter() - t, _cpu_seconds(pids) - c0, s
     finally:
         if out:
             shutil.rmtree(out, ignore_errors=True)
@@ -130,15 +155,19 @@ def main(argv=None) -> dict:
             survey("random-rays", 2 * k, chunk_size=1, seed=args.seed + 1, client=clients[k][0])   # warm-up
             startup[k] = time.perf_counter() - t
         res = {(c, k): [] for c in chunks for k in ["loop"] + wks}
+        cpu = {(c, k): [] for c in chunks for k in ["loop"] + wks}
         agg = {(c, k): [] for c in chunks for k in wks}
         same = True
         for rep in range(args.reps):
             for c in chunks:
+                c0 = time.process_time()
                 tl, hist = plain_loop(args.n, c, args.seed)
                 res[(c, "loop")].append(tl)
+                cpu[(c, "loop")].append(time.process_time() - c0)
                 for k in wks:
-                    ts, s = _survey_run(clients[k][0], args.n, c, args.seed, not args.no_files)
+                    ts, cs, s = _survey_run(clients[k][0], args.n, c, args.seed, not args.no_files)
                     res[(c, k)].append(ts)
+                    cpu[(c, k)].append(cs)
                     agg[(c, k)].append(s.timings["aggregate"] / max(s.timings["chunk"], 1e-12))
                     same &= bool(np.array_equal(s.hist_n_real, hist))
                 if not args.quiet:
@@ -151,28 +180,37 @@ def main(argv=None) -> dict:
             cl.close()
             cluster.close()
     elapsed = time.perf_counter() - t0
-    rows, overhead = [], {}
+    rows, overhead, overhead_cpu = [], {}, {}
     for c in chunks:
         loop = np.array(res[(c, "loop")])
+        lcpu = np.array(cpu[(c, "loop")])
         rows.append((c, "plain loop (1 thread)", f"{np.median(loop):.1f}", f"{args.n / np.median(loop):.0f}",
-                     "1.00", "-", "-"))
+                     "1.00", "-", f"{np.median(lcpu):.1f}", "-", "-"))
         for k in wks:
             sv = np.array(res[(c, k)])
             ratio = loop / sv                       # per repetition: same-run ratios
             ov = 1 / ratio - 1
+            ovc = np.array(cpu[(c, k)]) / lcpu - 1  # CPU seconds of every process against the loop's
+            overhead_cpu[(c, k)] = float(np.median(ovc))
             if k == 1:
                 overhead[c] = (float(np.median(ov)), float(ov.min()), float(ov.max()))
             rows.append((c, f"survey, {k} worker(s)", f"{np.median(sv):.1f}", f"{args.n / np.median(sv):.0f}",
                          f"{np.median(ratio):.2f} [{ratio.min():.2f}, {ratio.max():.2f}]",
                          f"{100 * np.median(ov):+.1f}%" if k == 1 else "-",
+                         f"{np.median(cpu[(c, k)]):.1f}", f"{100 * np.median(ovc):+.1f}%",
                          f"{100 * np.median(agg[(c, k)]):.1f}%"))
     table = markdown_table(["chunk", "run", "wall s (median)", "instances/s", "speed vs loop [min, max]",
-                            "overhead (1 worker)", "aggregation share of task time"], rows)
+                            "wall overhead (1 worker)", "CPU s, all processes", "CPU overhead",
+                            "aggregation share of task time"], rows)
     big = max(chunks)
     ov = overhead.get(big)
+    ovc = overhead_cpu.get((big, 1))
     verdict = ("not measured (no 1-worker cluster)" if ov is None else
-               f"{100 * ov[0]:+.1f}% (range {100 * ov[1]:+.1f}% to {100 * ov[2]:+.1f}% over {args.reps} "
-               f"repetitions) at chunks of {big}: " + ("meets" if ov[0] <= GOAL else "misses")
+               f"in wall time {100 * ov[0]:+.1f}% (range {100 * ov[1]:+.1f}% to {100 * ov[2]:+.1f}% over "
+               f"{args.reps} repetitions), in CPU seconds of all the cluster's processes {100 * ovc:+.1f}%, "
+               f"at chunks of {big}: " + ("meets" if max(ov[0], ovc) <= GOAL else
+                                          "meets in CPU time, misses in wall time" if ovc <= GOAL else
+                                          "misses")
                + f" the goal <= {100 * GOAL:.0f}%" + ("" if big >= 10_000 else
                                                        " (the goal is stated for chunks of 10^4)"))
     sections = ["## Results",
@@ -203,7 +241,7 @@ def main(argv=None) -> dict:
         ax.set_title("five-point survey throughput (shared 2-core machine)")
         ax.legend(fontsize=8)
         png = save_figure(fig, NAME, args.out)
-    return dict(markdown=md, figure=png, same=same, overhead=overhead, startup=startup,
+    return dict(markdown=md, figure=png, same=same, overhead=overhead, overhead_cpu=overhead_cpu, startup=startup,
                 times={f"{c}/{k}": v for (c, k), v in res.items()}, system=system)
 
 

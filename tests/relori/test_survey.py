@@ -66,7 +66,8 @@ def test_same_as_serial_loop(client, tmp_path):
 def test_n_essential_as_the_result_property():
     L, R, _ = chunk_instances("random-rays", 1, 0, 40)
     res = solve_five_point_batch(L, R)
-    got = _n_essential([r.E[r.is_real].real.reshape(-1, 9) for r in res])
+    got = _n_essential(np.concatenate([r.E[r.is_real].real.reshape(-1, 9) for r in res]),
+                       np.array([r.n_real for r in res]))
     np.testing.assert_array_equal(got, [r.n_essential for r in res])
     assert sum(r.n_essential for r in res) > 0
 
