@@ -27,6 +27,7 @@ from .rays import RayPairs, Scene, from_pixels, random_rays, synthetic_scene
 from .fivepoint import FivePointResult, bq_system, five_point_system, solve_five_point, solve_five_point_batch
 from .iterative import IterationOptions, OrientationResult, global_search, refine
 from .estimate import EstimateResult, relative_orientation
+from .robust import estimate_relative_pose, robust_orientation
 
 __all__ = [
     "quaternion", "coplanarity", "solutions",
@@ -34,5 +35,6 @@ __all__ = [
     "FivePointResult", "solve_five_point", "solve_five_point_batch", "five_point_system", "bq_system",
     "IterationOptions", "OrientationResult", "refine", "global_search",
     "EstimateResult", "relative_orientation",
+    "estimate_relative_pose", "robust_orientation",
 ]
 __version__ = "0.1.0"
