@@ -71,7 +71,9 @@ from ``seed``; same seed, same result.
 References
 ----------
 IJCV: B.K.P. Horn, "Relative Orientation", IJCV 4 (1990) 59-78, sections 5,
-7, 9.2, 10, 11.
+7, 9.2, 10, 11, 12.
+D.M. Bates and D.G. Watts, "Relative curvature measures of nonlinearity",
+J. R. Statist. Soc. B 42 (1980) 1-25 (the curvature test of the checks).
 Rev: B.K.P. Horn, "Relative Orientation Revisited" (1990), sections 2.3, 2.4,
 3 and Appendices B-C (five pairs, continuation).
 """
@@ -89,7 +91,7 @@ from relori import groups
 from relori import quaternion as quat
 from relori import solutions as sol
 from relori.coplanarity import closest_approach, triple_products, weights_ijcv
-from relori.critical import CriticalFit, fit_critical_surface
+from relori.critical import CriticalFit, fit_critical_surface, perturb
 from relori.iterative import (
     IterationOptions,
     OrientationResult,
@@ -136,8 +138,10 @@ ESTIMATE_WARNINGS = {
                        "leave-one-out) count the copies as independent observations",
     "baseline_ill_determined": "the angular standard deviation of the baseline direction "
                                "exceeds 10 degrees",
-    "near_critical": "condition number >= 1/sqrt(eps): the scene is near a critical surface, "
-                     "errors of the data are amplified by sqrt(condition) along its direction",
+    "near_critical": "condition number >= 1/sqrt(eps), or the relative curvature along the "
+                     "flattest direction fails the Bates-Watts test: the scene is near a critical "
+                     "surface (numerically or at the noise level), the solution is weak and its "
+                     "covariance too small along that direction",
 }
 
 #: Methods of the leave-one-out check (``leave_one_out`` of :func:`relative_orientation`).
@@ -824,6 +828,14 @@ class EstimateResult:
         which every start was refined first; None for one stage.
     sample_search : SearchResult or None
         The minima found on that sample (the starts of the second stage).
+    curvature : float
+        Relative curvature (Bates & Watts 1980) of the whitened coplanarity
+        errors along the flattest direction of ``critical``:
+        ``s |e''| / |e'|^2``, ``s`` the standard error of unit weight.  With
+        ``curvature * sqrt(F(5, n - 5; 0.95)) > 1/2`` the linear
+        approximation behind the covariance fails in that direction (the
+        points are near a critical surface at the noise level): warning
+        ``"near_critical"``.  NaN when not computed.
 
     Examples
     --------
@@ -854,6 +866,7 @@ class EstimateResult:
     n_distinct: int | None = None
     sample_size: int | None = None
     sample_search: SearchResult | None = None
+    curvature: float = float("nan")
 
     def __getattr__(self, name):
         if name in _DELEGATED:
@@ -920,6 +933,7 @@ class EstimateResult:
                 "direction": self.critical.direction.tolist(),
                 "singular_values": self.critical.singular_values.tolist()},
             "baseline_std": _finite_or_none(self.baseline_std),
+            "curvature": _finite_or_none(self.curvature),
             "n_distinct": self.n_distinct,
             "sample_size": self.sample_size,
             "timings": dict(self.timings),
@@ -1410,7 +1424,7 @@ def _general_error(rays, prob, q, b, used):
 def _assess(rays, prob, best, search, used, n_distinct, level):
     """The honesty checks of IJCV sections 5, 7 and 12 at the answer.
 
-    Returns ``(status or None, warnings, notes, rotation, critical)``: a status
+    Returns ``(status or None, warnings, notes, rotation, critical, curvature)``: a status
     that replaces the search's (pure rotation, singular), warning codes and
     the sentences for the message.
     """
@@ -1435,9 +1449,9 @@ def _assess(rays, prob, best, search, used, n_distinct, level):
                f"the rotation alone is not rejected (chi-square p = {rot.chi2_pvalue:.3g}, "
                f"F p = {rot.f_pvalue:.3g} at level {level:g})")
         notes.append(f"{why}; rotation RMS angle error {np.degrees(rot.angle_std):.3g} deg")
-        return PURE_ROTATION, warnings, notes, rot, None
+        return PURE_ROTATION, warnings, notes, rot, None, float("nan")
     if best is None or n_used < 5:
-        return None, warnings, notes, rot, None
+        return None, warnings, notes, rot, None, float("nan")
     crit = fit_critical_surface(rays, best.q, best.b, weights=np.where(used, best.weights, 0.0))
     cond = max(crit.condition, best.condition)
     cond = cond if np.isfinite(cond) else np.inf
@@ -1450,12 +1464,41 @@ def _assess(rays, prob, best, search, used, n_distinct, level):
     elif cond >= NEAR_CRITICAL_CONDITION:
         warnings.append("near_critical")
         notes.append(f"near-critical: {where}")
+    kappa = _relative_curvature(rays, best, crit, used)
+    if status is None and "near_critical" not in warnings and np.isfinite(kappa) and n_used > 5:
+        from scipy import stats   # imported when needed: scipy.stats costs ~1 s to import
+        if kappa * np.sqrt(stats.f.ppf(0.95, 5, n_used - 5)) > 0.5:   # Bates & Watts (1980)
+            warnings.append("near_critical")
+            notes.append(f"near-critical at the noise level: relative curvature {kappa:.3g} along "
+                         f"the flattest direction (critical surface a "
+                         f"{crit.surface.form.replace('_', ' ')}), the covariance understates "
+                         "the uncertainty there")
     std_b = _baseline_std(best.covariance)
     if std_b > BASELINE_STD_MAX:
         warnings.append("baseline_ill_determined")
         notes.append(f"baseline ill-determined: angular standard deviation "
                      f"{np.degrees(std_b):.3g} deg")
-    return status, warnings, notes, rot, crit
+    return status, warnings, notes, rot, crit, kappa
+
+
+def _relative_curvature(rays, best, crit, used, h=1e-3):
+    """Bates & Watts relative curvature of the whitened errors along the flattest direction.
+
+    ``kappa = s |e''(0)| / |e'(0)|^2`` for ``e(t) = sqrt(w) t(q_t, b_t)`` with
+    ``(q_t, b_t)`` moved a distance ``t`` along ``crit.direction``
+    (:func:`relori.critical.perturb`), ``s^2`` the variance factor, second
+    differences with step ``h``; NaN when not defined (``n = 5``).
+    """
+    s2 = best.variance_factor
+    if not np.isfinite(s2) or s2 <= 0:
+        return float("nan")
+    v = crit.direction
+    qt, bt = perturb(best.q, best.b, v[:3], v[3:], [-h, 0.0, h])
+    e = np.sqrt(np.where(used, best.weights, 0.0)) * triple_products(rays, qt, bt)
+    d1 = np.linalg.norm(e[2] - e[0]) / (2 * h)
+    d2 = np.linalg.norm(e[2] - 2 * e[1] + e[0]) / (h * h)
+    with np.errstate(all="ignore"):
+        return float(np.sqrt(s2) * d2 / (d1 * d1))
 
 
 def _sample_stage(sample_size, n):
@@ -1578,7 +1621,11 @@ def relative_orientation(left, right=None, *, seeds: str = "five_point", seed=No
           (6.7e7) -- a Gauss-Newton step loses half the digits, and data
           errors are amplified by ``sqrt(condition)`` along the flattest
           direction (generic scenes: about 1e4, critical_surfaces study);
-          ``res.critical`` gives the direction and its surface.
+          or near a critical surface at the noise level: the relative
+          curvature along the flattest direction fails the Bates-Watts
+          test (``res.curvature``), so that the covariance understates the
+          uncertainty there.  ``res.critical`` gives the direction and its
+          surface.
         * warning ``"baseline_ill_determined"``: the baseline's angular
           standard deviation (:attr:`EstimateResult.baseline_std`, from the
           covariance) exceeds :data:`BASELINE_STD_MAX` (10 degrees).
@@ -1612,7 +1659,8 @@ def relative_orientation(left, right=None, *, seeds: str = "five_point", seed=No
 
     References
     ----------
-    IJCV sections 5, 9.2, 10, 11; Rev sections 2.3, 2.4, 3.
+    IJCV sections 5, 7, 9.2, 10, 11, 12; Rev sections 2.3, 2.4, 3; Horn, J. Opt. Soc. Am. A 4
+    (1987) 629-642 (rotation-only fit); Bates & Watts, JRSS B 42 (1980) 1-25 (curvature).
 
     Examples
     --------
@@ -1737,8 +1785,8 @@ def relative_orientation(left, right=None, *, seeds: str = "five_point", seed=No
     t2 = time.perf_counter()
 
     used = np.ones(n, dtype=bool)
-    code, warns, notes, rot, crit = _assess(rays, prob, best, search, used, n_distinct,
-                                            opts.chi2_level)
+    code, warns, notes, rot, crit, kappa = _assess(rays, prob, best, search, used, n_distinct,
+                                                   opts.chi2_level)
     if code == PURE_ROTATION:
         best = None
     t3 = time.perf_counter()
@@ -1771,6 +1819,7 @@ def relative_orientation(left, right=None, *, seeds: str = "five_point", seed=No
                  "leave_one_out": t4 - t3, "total": t4 - t0},
         warnings=tuple(warns), rotation=rot, critical=crit, n_distinct=int(n_distinct),
         sample_size=None if sample is None else int(n_stage), sample_search=sample_search,
+        curvature=kappa,
     )
 
 
@@ -1815,10 +1864,10 @@ def _relative_orientation_robust(t0, rays, *, seeds, seed, scheme, weights, sigm
     search = _collect([] if refined is None else [refined], opts, S.name, seed_rec)
     best = search.best
     t2 = time.perf_counter()
-    check, warns, notes, rot, crit = None, [], [], None, None
+    check, warns, notes, rot, crit, kappa = None, [], [], None, None, float("nan")
     if code >= 0 and rep.n_inliers >= 5:  # the checks of the answer, on its inliers
-        check, warns, notes, rot, crit = _assess(rays, prob, best, search, rep.inliers,
-                                                 n_distinct, opts.chi2_level)
+        check, warns, notes, rot, crit, kappa = _assess(rays, prob, best, search, rep.inliers,
+                                                        n_distinct, opts.chi2_level)
         if check == PURE_ROTATION:
             best = None
     t3 = time.perf_counter()
@@ -1852,5 +1901,5 @@ def _relative_orientation_robust(t0, rays, *, seeds, seed, scheme, weights, sigm
         timings={"seeding": t1 - t0, "five_point": t_fp, "refinement": t2 - t1,
                  "checks": t3 - t2, "leave_one_out": t4 - t3, "total": t4 - t0},
         robust=rep, warnings=tuple(warns), rotation=rot, critical=crit,
-        n_distinct=int(n_distinct),
+        n_distinct=int(n_distinct), curvature=kappa,
     )

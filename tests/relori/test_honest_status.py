@@ -170,6 +170,20 @@ def test_points_on_a_critical_hyperboloid_are_flagged():
     assert res.best is not None   # the minimum is kept for inspection
 
 
+@pytest.mark.parametrize("scene_seed", [0, 1, 2, 3])
+def test_noisy_points_on_a_critical_hyperboloid_are_a_warning(scene_seed):
+    # noise moves the points off the surface (condition ~1e5, not singular), but at the
+    # noise level they are still on it: the error is far from quadratic along the flattest
+    # direction and the covariance too small there (baseline errors of 8-18 degrees
+    # against standard deviations of 3-4): formerly status 0 without a warning
+    c = critical_scene(30, "hyperboloid", rng=scene_seed, noise_px=NOISE_PX)
+    res = est.relative_orientation(c.rays, seed=0, sigma=SIGMA)
+    assert "near_critical" in res.warnings and "noise level" in res.message
+    assert res.critical.condition < est.NEAR_CRITICAL_CONDITION
+    from scipy import stats
+    assert res.curvature * np.sqrt(stats.f.ppf(0.95, 5, 25)) > 0.5
+
+
 @pytest.mark.parametrize("offset", [1e-5, 1e-4])
 def test_points_near_a_critical_hyperboloid_are_a_warning(offset):
     c = critical_scene(30, "hyperboloid", rng=3, offset=offset)
@@ -184,6 +198,7 @@ def test_generic_scenes_are_not_flagged(noisy_scene):
     assert not res.rotation.is_pure_rotation
     assert res.baseline_std < est.BASELINE_STD_MAX
     assert res.critical.condition < est.NEAR_CRITICAL_CONDITION
+    assert res.curvature * np.sqrt(5) < 0.5   # F(5, 55; 0.95) ~ 2.4 < 5
 
 
 # --------------------------------------------------------------------------- leave-one-out
