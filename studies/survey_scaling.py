@@ -26,7 +26,7 @@ identical (checked).
 
 Usage::
 
-    python -m studies.survey_scaling [--n 20000] [--chunks 1000,10000] [--cluster-workers 1,2] [--reps 2]
+    python -m studies.survey_scaling [--n 20000] [--chunks 1000,10000] [--cluster-workers 1,2] [--reps 3]
 """
 
 from __future__ import annotations
@@ -134,7 +134,7 @@ def main(argv=None) -> dict:
                     n_help="random-ray instances per measurement")
     p.add_argument("--chunks", default="1000,10000", help="chunk sizes (default 1000,10000)")
     p.add_argument("--cluster-workers", default="1,2", help="LocalCluster sizes (default 1,2)")
-    p.add_argument("--reps", type=int, default=2, help="interleaved repetitions (default 2)")
+    p.add_argument("--reps", type=int, default=3, help="interleaved repetitions (default 3)")
     p.add_argument("--system-reps", type=int, default=3, help="part 2 repetitions (default 3; 0 skips)")
     p.add_argument("--no-files", action="store_true", help="surveys without an output directory")
     argv = list(sys.argv[1:] if argv is None else argv)
