@@ -70,7 +70,7 @@ import numpy as np
 from . import quaternion as quat
 from .fivepoint import MODES, solve_five_point_batch
 
-__all__ = ["KINDS", "survey", "load_survey", "chunk_instances", "SurveyResult",
+__all__ = ["KINDS", "survey", "load_survey", "chunk_instances", "connect", "SurveyResult",
            "add_survey_parser", "run_survey_cli"]
 
 KINDS = ("random-rays", "synthetic-scenes", "critical-scenes", "files")

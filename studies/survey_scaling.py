@@ -13,9 +13,9 @@ Measurements are interleaved (loop, survey 1 worker, survey 2 workers, ...)
 ``--reps`` times and the ratios are taken within a repetition, since the
 machine is shared.  Overhead = time per instance of the survey on one worker
 / that of the loop - 1 (goal: <= 10% at chunks of 10^4), in wall time and in
-CPU seconds (user + system of this process with the scheduler, the workers
-and their nannies, against the loop's process: less sensitive to the other
-sessions' load than wall time).  Every survey's
+CPU seconds (user + system of this process, which holds the client, the
+scheduler and the nannies, and of the workers, against the loop's process:
+less sensitive to the other sessions' load than wall time).  Every survey's
 histogram must equal the loop's (checked).
 
 Part 2, one large system.  The (b, q) system of IJCV (67) of one random-ray
@@ -77,12 +77,13 @@ def _cpu_seconds(pids):
 
 
 def _cluster_pids(client):
-    """This process (client and scheduler), the workers and their nannies."""
+    """This process (client, scheduler and, for a LocalCluster, the nannies), the workers and
+    their parents (the nannies: this process again for a LocalCluster), each once."""
     import os
 
     import psutil
     w = list(client.run(os.getpid).values())
-    return [os.getpid()] + w + [psutil.Process(p).parent().pid for p in w]
+    return sorted({os.getpid(), *w, *(psutil.Process(p).parent().pid for p in w)})
 
 
 def _survey_run(client, n, chunk, seed, files):
