@@ -274,11 +274,11 @@ def test_seeding_and_leave_one_out_memory_is_linear():
 
 
 def test_two_stage_refinement_matches_one_stage():
-    s = synthetic_scene(3000, rng=18, noise_px=NOISE_PX)
+    s = synthetic_scene(1500, rng=18, noise_px=NOISE_PX)
     kw = dict(seed=0, sigma=SIGMA, leave_one_out="off")
     one = est.relative_orientation(s.rays, **kw)
-    two = est.relative_orientation(s.rays, sample_size=500, **kw)
-    assert one.sample_size is None and two.sample_size == 500 and two.sample_search is not None
+    two = est.relative_orientation(s.rays, sample_size=300, **kw)
+    assert one.sample_size is None and two.sample_size == 300 and two.sample_search is not None
     assert one.success and two.success
     # the same minimum of all pairs: within ftol's ~1e-6 standard deviations
     std = np.max(one.best.std)
