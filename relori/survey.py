@@ -755,6 +755,14 @@ def survey(kind: str = "random-rays", n: int = None, *, seed: int = 0, out=None,
     ImportError
         Without ``dask.distributed`` (``relori[distributed]``), unless
         ``client="local-process"``.
+
+    Notes
+    -----
+    The LocalCluster's workers are new processes that import the calling
+    script's main module (multiprocessing's spawn), so a script that starts
+    one needs the ``if __name__ == "__main__":`` guard.  ``_fault`` is a
+    test hook (``(marker_path, chunk)``: the first worker to reach that chunk
+    kills its own process mid-chunk).
     """
     _check(kind, n, seed, chunk_size, mode, max_in_flight, threads)
     if kind == "critical-scenes":

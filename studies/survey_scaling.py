@@ -1,8 +1,8 @@
 """Throughput of surveys on a Dask LocalCluster against a plain loop, by workers and chunk size (issue 14).
 
 Part 1, many instances.  ``--n`` random-ray instances per measurement, cut
-into chunks of each ``--chunks`` size, solved (a) by a plain loop in this
-process: for each chunk, ``chunk_instances`` + ``solve_five_point_batch``
+into chunks of each ``--chunks`` size, solved (a) by a plain loop in a fresh
+Python process (warmed up by a tiny run): for each chunk, ``chunk_instances`` + ``solve_five_point_batch``
 (one tracker thread, the survey's seeds), nothing else; (b) by
 ``relori.survey.survey`` on a LocalCluster of each ``--cluster-workers``
 count (single-threaded worker processes; cluster start-up and a warm-up
@@ -14,8 +14,8 @@ Measurements are interleaved (loop, survey 1 worker, survey 2 workers, ...)
 machine is shared.  Overhead = time per instance of the survey on one worker
 / that of the loop - 1 (goal: <= 10% at chunks of 10^4), in wall time and in
 CPU seconds (user + system of this process, which holds the client, the
-scheduler and the nannies, and of the workers, against the loop's process:
-less sensitive to the other sessions' load than wall time).  Every survey's
+scheduler and the nannies, and of the workers, against the loop's process
+CPU: less sensitive to the other sessions' load than wall time).  Every survey's
 histogram must equal the loop's (checked).
 
 Part 2, one large system.  The (b, q) system of IJCV (67) of one random-ray
@@ -35,6 +35,7 @@ import shutil
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -64,6 +65,23 @@ def plain_loop(n, chunk, seed):
         res = solve_five_point_batch(L, R, seed=rng, threads=1)
         hist += np.bincount([r.n_real for r in res], minlength=MAX_COUNT + 1)
     return time.perf_counter() - t, hist
+
+
+def _loop_elsewhere(n, chunk, seed):
+    """:func:`plain_loop` in a fresh Python process (not the one that holds the clusters'
+    schedulers and nannies, whose threads would share its CPU and GIL): (wall s, CPU s, hist)."""
+    import json
+    import subprocess
+    code = ("import json, sys, time\n"
+            "from studies.survey_scaling import plain_loop\n"
+            "plain_loop(20, 10, 1)\n"                             # imports and caches, as a warm worker
+            "c = time.process_time()\n"
+            f"wall, hist = plain_loop({int(n)}, {int(chunk)}, {int(seed)})\n"
+            "print(json.dumps([wall, time.process_time() - c, hist.tolist()]))\n")
+    root = str(Path(__file__).resolve().parent.parent)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=root, check=True)
+    wall, cpu, hist = json.loads(out.stdout.strip().splitlines()[-1])
+    return wall, cpu, np.array(hist)
 
 
 def _cpu_seconds(pids):
@@ -161,10 +179,9 @@ def main(argv=None) -> dict:
         same = True
         for rep in range(args.reps):
             for c in chunks:
-                c0 = time.process_time()
-                tl, hist = plain_loop(args.n, c, args.seed)
+                tl, tc, hist = _loop_elsewhere(args.n, c, args.seed)
                 res[(c, "loop")].append(tl)
-                cpu[(c, "loop")].append(time.process_time() - c0)
+                cpu[(c, "loop")].append(tc)
                 for k in wks:
                     ts, cs, s = _survey_run(clients[k][0], args.n, c, args.seed, not args.no_files)
                     res[(c, k)].append(ts)
