@@ -196,3 +196,23 @@ def test_scene_kinds_check_the_truth():
     c = survey("critical-scenes", 2, seed=1, chunk_size=2, client="local-process")
     assert c.n_truth_checked == 2 and sum(c.status_counts.values()) == 2
     assert len(c.failed["index"]) == 2 - c.n_ok                            # every non-ok one kept
+
+
+def test_scheduler_address_and_waiting_for_workers(client, tmp_path):
+    addr = client.scheduler.address
+    s = survey("random-rays", 4, seed=4, chunk_size=2, scheduler=addr, workers=2, timeout=5)
+    _same(s, survey("random-rays", 4, seed=4, chunk_size=2, client="local-process"))
+    with pytest.raises(ConnectionError, match="workers: 2 of 3 workers joined"):
+        survey("random-rays", 4, chunk_size=2, scheduler=addr, workers=3, timeout=1)
+    # files from the command line
+    L, R, _ = chunk_instances("random-rays", 4, 0, 2)
+    np.savez(tmp_path / "in.npz", left=L, right=R)
+    args = _parser().parse_args(["survey", "--kind", "files", "--input", str(tmp_path / "in.npz"),
+                                 "--chunk-size", "2", "--seed", "4", "--out", str(tmp_path / "o"),
+                                 "--scheduler", addr, "--json", "--no-progress"])
+    out = io.StringIO()
+    assert run_survey_cli(args, stdout=out, stderr=io.StringIO()) == 0
+    d = json.loads(out.getvalue())
+    assert d["n_done"] == 2 and d["kind"] == "files"
+    assert d["hist_n_real"] == np.bincount([r.n_real for r in _serial("random-rays", 2, 4, 2)],
+                                           minlength=MAX_COUNT + 1).tolist()
