@@ -172,9 +172,12 @@ def main(argv=None) -> dict:
             flags[(ratio, n)] = fl
     prog.close()
 
-    ablation = _ablation(args) if args.ablation_n > 0 else None
-    summary = _report(args, argv, machine, sizes, ratios, methods, cells, flags, ablation,
+    # the comparison is written before the ablation runs (a long run keeps its main result)
+    summary = _report(args, argv, machine, sizes, ratios, methods, cells, flags, None,
                       time.perf_counter() - t_start)
+    if args.ablation_n > 0:
+        summary = _report(args, argv, machine, sizes, ratios, methods, cells, flags,
+                          _ablation(args), time.perf_counter() - t_start)
     return summary
 
 
@@ -272,17 +275,20 @@ def _report(args, argv, machine, sizes, ratios, methods, cells, flags, ablation,
     fig = not args.no_plot
     if fig:
         f, axes = new_figure(3, 5.0, 4.0)
-        style = {"relori": "o-", "poselib": "s--", "opencv": "^:"}
+        colour = {"relori": "C0", "poselib": "C1", "opencv": "C2"}
+        lines = {50: "o:", 200: "s--", 500: "^-"}
         for n in sizes:
             if n < 50:
                 continue
             for m in methods:
+                kw = dict(color=colour[m], alpha=0.8)
+                fmt = lines.get(n, "x-")
                 axes[0].plot([100 * r for r in ratios], [cells[(r, n)][m]["med_rot"] for r in ratios],
-                             style[m], label=f"{m} n={n}", alpha=0.8)
+                             fmt, label=f"{m} n={n}", **kw)
                 axes[1].plot([100 * r for r in ratios], [cells[(r, n)][m]["med_t"] for r in ratios],
-                             style[m], alpha=0.8)
+                             fmt, **kw)
                 axes[2].plot([100 * r for r in ratios], [1e3 * cells[(r, n)][m]["med_time"] for r in ratios],
-                             style[m], alpha=0.8)
+                             fmt, **kw)
         for ax, lab in zip(axes, ("median rotation error (deg)", "median translation error (deg)",
                                   "median time (ms)")):
             ax.set_xlabel("outliers (%)")
