@@ -469,7 +469,13 @@ def _add_solve(sub):
     s.set_defaults(func=_cmd_solve)
 
 
-_COMMANDS = [_add_demo, _add_fivepoint, _add_solve]
+def _add_survey(sub):
+    # defined in relori.survey (which imports dask only when a survey runs)
+    from .survey import add_survey_parser
+    add_survey_parser(sub)
+
+
+_COMMANDS = [_add_demo, _add_fivepoint, _add_solve, _add_survey]
 """Registration functions, ``f(subparsers)``, one per subcommand, in ``--help`` order."""
 
 

@@ -387,3 +387,15 @@ def test_interrupt_is_one_line(monkeypatch, capsys):
     monkeypatch.setattr(cli, "_cmd_demo", interrupted)
     assert main(["demo"]) == 130
     assert capsys.readouterr().err == "relori: interrupted\n"
+
+
+def test_survey_is_a_subcommand(tmp_path, capsys):
+    """`relori survey` is registered (from relori.survey) and fails in one line on bad input,
+    before any cluster starts and without writing the output directory."""
+    assert main(["survey", "--n", "0", "--out", str(tmp_path / "s")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "n must be a positive integer" in err
+    assert not (tmp_path / "s").exists()
+    with pytest.raises(SystemExit) as e:
+        main(["--help"])
+    assert e.value.code == 0 and "survey" in capsys.readouterr().out
