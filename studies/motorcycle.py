@@ -51,6 +51,7 @@ from relori.fivepoint import MODES
 from relori.coplanarity import triple_products, weights_ijcv
 from relori.images import check_matches, disparity_correspondences, load_motorcycle, match_features
 from relori.rays import from_pixels
+from relori.robust import robust_orientation
 
 from ._common import (Progress, child_seed, fraction_cell, int_seed, machine_description,
                       make_parser, markdown_table, median_ci, run_tasks, save_figure, write_report)
@@ -215,8 +216,18 @@ def part_features(seed, pair, ratio, cross_check, sigma_px, n_seeds, quiet):
               file=sys.stderr, flush=True)
     ref_ok, t_ok = _fit(m.rays.subset(chk.is_correct), sigma, seeds[0])
     ref_all, t_all = _fit(m.rays, sigma, seeds[0])
+    # (2b) relori.robust's estimator on the same matches, given sigma and given none (the
+    # noise scale estimated from the data)
+    new = []
+    for label, sg in ((f"sigma = {sigma_px} px / f given", sigma), ("no sigma (scale estimated)", None)):
+        if not quiet:
+            print(f"[2b] relori.robust.robust_orientation, {label}", file=sys.stderr, flush=True)
+        t = time.perf_counter()
+        r = robust_orientation(m.rays.left, m.rays.right, sigma=sg, seed=seeds[0])
+        new.append(dict(label=label, res=r, time=time.perf_counter() - t))
     return dict(m=m, chk=chk, noise=noise, usual=usual, runs=runs, same=same, t_match=t_match, sigma=sigma,
-                ref_ok=(ref_ok, t_ok), ref_all=(ref_all, t_all), ratio=ratio, cross_check=cross_check)
+                ref_ok=(ref_ok, t_ok), ref_all=(ref_all, t_all), ratio=ratio, cross_check=cross_check,
+                new=new)
 
 
 # --------------------------------------------------------------------------- report
@@ -424,6 +435,20 @@ def _report(args, argv, fp, sizes, feat, pair, machine, elapsed):
         r2.append((label, res.status, "—", "—", used, "—", _deg(ro), _deg(bo),
                    f"{res.variance_factor:.3f}" if res.best else "—", _chi(res), "—", "—", "—",
                    f"{dt:.1f} s"))
+    r3 = []
+    for r in feat["new"]:
+        res = r["res"]
+        ro, bo = _errors(res, pair)
+        cl = _classes(chk, res.inliers)
+        r3.append((r["label"], f"{res.status} ({'success' if res.success else 'not a success'})",
+                   f"{res.n_iterations} (needed {res.required_iterations})",
+                   f"{res.n_inliers} ({100 * res.inlier_ratio:.1f}%)", _deg(ro), _deg(bo),
+                   f"{res.scale:.3g}", f"{cl['off'][1] - cl['off'][0]}/{cl['off'][1]}",
+                   f"{cl['correct'][0]}/{cl['correct'][1]}", f"{cl['onwrong'][0]}/{cl['onwrong'][1]}",
+                   _sec(r["time"])))
+    t3 = markdown_table(["relori.robust.robust_orientation", "status", "subsets", "inliers",
+                         "rotation error", "baseline error", "noise scale (units of sigma)",
+                         "off-epipolar rejected", "correct kept", "on-epipolar wrong kept", "time"], r3)
     t2 = markdown_table(["seed", "status", "subsets / batches / hypotheses", "subsets needed",
                          "inliers", "inlier set stable (re-estimations)", "rotation error",
                          "baseline error", "variance factor", "chi-square (inliers)",
@@ -516,7 +541,13 @@ def _report(args, argv, fp, sizes, feat, pair, machine, elapsed):
                 t1b,
                 "## 2. SIFT matches with outliers, robust estimation", t2m,
                 f"Robust mode: `relative_orientation(rays, robust=True, seed=s, sigma={args.sigma_px} px / f)`.",
-                t2, "\n".join(notes)]
+                t2,
+                "## 2(b) `relori.robust.robust_orientation` with and without sigma",
+                "The same matches and the first seed, through the robust estimator of issue 13 "
+                "(MSAC marginalised over the noise scale, SPRT, local optimisation): once given "
+                f"sigma = {args.sigma_px} px / f, once given no sigma, so that the noise scale is "
+                "estimated from the data.", t3,
+                "\n".join(notes)]
     return write_report(NAME, args.out, "The Middlebury Motorcycle pair: exact disparities, "
                         "SIFT matches, robust estimation", argv, args, sections,
                         figure=not args.no_plot, machine=machine, elapsed=elapsed)
@@ -656,7 +687,10 @@ def main(argv=None) -> dict:
         robust_success=r0.success, rotation_error=ro, baseline_error=bo,
         inlier_ratio=r0.inlier_ratio, n_subsets=r0.robust.n_subsets, same_seed_same_result=feat["same"],
         off_epipolar_rejected=(cl["off"][1] - cl["off"][0], cl["off"][1]),
-        correct_kept=cl["correct"], n_matches=feat["m"].n, robust_time=main_runs[0]["time"])
+        correct_kept=cl["correct"], n_matches=feat["m"].n, robust_time=main_runs[0]["time"],
+        no_sigma={r["label"]: dict(success=r["res"].success, errors=_errors(r["res"], pair),
+                                   off_epipolar_rejected=int(np.sum(~r["res"].inliers & feat["chk"].is_off_epipolar)),
+                                   time=r["time"]) for r in feat["new"]})
 
 
 if __name__ == "__main__":
