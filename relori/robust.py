@@ -762,132 +762,147 @@ def robust_orientation(rays_left, rays_right, *, sigma=None, sigma_right=None,
     # degenerate for the essential matrix (any baseline fits) and are not solved
     rot = _rotation_ransac(L, Rr, sl, sr, threshold, gen, k=64)
     rot_consistent = None if rot is None else rot[1]
-    while drawn < cap:
-        k = min(batch_size, cap - drawn, _MIN_ROUND if best is None and n_rounds == 0 else
-                max(16, required - drawn))
-        S = prosac.draw(gen, k) if prosac is not None else _draw_uniform(gen, n, k)
-        ok = _distinct_rays(L, Rr, S)
-        if rot_consistent is not None:          # all five explained by one rotation: no E
-            ok &= ~np.all(rot_consistent[S], axis=1)
-        S = S[ok]
-        drawn += k
-        n_rounds += 1
-        if not len(S):
-            continue
-        ts = time.perf_counter()
-        results = solve_five_point_batch(L[S], Rr[S], seed=int(gen.integers(2**31)))
-        t_solve += time.perf_counter() - ts
-        ts = time.perf_counter()
-        Rs, bs = [], []
-        for res in results:
-            if res.n_positive:
-                m = res.is_positive
-                Rs.append(res.R[m].real)
-                bs.append(res.b[m].real)
-        if Rs:
-            Rh = np.concatenate(Rs)
-            th = -np.concatenate(bs)
-            th /= np.linalg.norm(th, axis=1, keepdims=True)
-            good = np.all(np.isfinite(Rh), axis=(1, 2)) & np.all(np.isfinite(th), axis=1)
-            Rh, th = Rh[good], th[good]
-            Eh = _essential(Rh, th)
-            H = len(Eh)
-            n_hyp += H
-            cost = np.zeros(H)
-            ninl = np.zeros(H, dtype=int)
-            nscored = np.zeros(H, dtype=int)
-            alive = np.ones(H, dtype=bool)
-            loglam = np.zeros(H)
-            eps_b = best[3] / n if best is not None else 0.0
-            A = _sprt_threshold(eps_b, delta) if (sprt and best is not None) else np.inf
-            la, lr = (math.log(delta / eps_b), math.log((1 - delta) / (1 - eps_b))) \
-                if np.isfinite(A) else (0.0, 0.0)
-            for lo_ in range(0, n, block):
-                idx = perm[lo_:lo_ + block]
-                ia = np.nonzero(alive)[0]
-                if not len(ia):
-                    break
-                z = _sampson(Eh[ia], L[idx], Rr[idx], vl[idx], vr[idx])
-                cost[ia] += _rho(z, T).sum(axis=1)
-                inl = np.abs(z) <= threshold
-                ni = inl.sum(axis=1)
-                ninl[ia] += ni
-                nscored[ia] += len(idx)
-                if np.isfinite(A):
-                    loglam[ia] += ni * la + (len(idx) - ni) * lr
-                    dead = loglam[ia] > math.log(A)
-                    alive[ia[dead]] = False
-            n_rej += int((~alive).sum())
-            if alive.any():
-                cand = np.nonzero(alive)[0]
-                i = int(cand[np.argmin(cost[cand])])
-                # delta: the fraction of pairs consistent with a model, over the models of
-                # the round other than its best (almost all of them wrong)
-                if H > 1:
-                    others = np.arange(H) != i
-                    delta = float(np.clip(np.median(ninl[others] / nscored[others]), 1e-3, 0.5))
-                t_score += time.perf_counter() - ts
-                if best is None or cost[i] < best[0]:
-                    R1, t1, c1 = Rh[i], th[i], float(cost[i])
-                    if local_optimization:
-                        tl = time.perf_counter()
-                        R1, t1, c1 = lo(R1, t1, c1)
-                        n_lo += 1
-                        t_lo += time.perf_counter() - tl
-                    z = _sampson(_essential(R1, t1)[None], L, Rr, vl, vr)[0]
-                    m1 = int(np.count_nonzero(np.abs(z) <= threshold))
-                    if best is None or c1 < best[0]:
-                        best = (c1, R1, t1, m1, np.abs(z) <= threshold)
-                        required = required_iterations(m1 / n, confidence)
+    given_scale = given              # after an estimate of the noise level: as if given
+    fac_total = 1.0                  # the estimated noise level in units of the nominal one
+    while True:
+        while drawn < cap:
+            k = min(batch_size, cap - drawn, _MIN_ROUND if best is None and n_rounds == 0 else
+                    max(16, required - drawn))
+            S = prosac.draw(gen, k) if prosac is not None else _draw_uniform(gen, n, k)
+            ok = _distinct_rays(L, Rr, S)
+            if rot_consistent is not None:          # all five explained by one rotation: no E
+                ok &= ~np.all(rot_consistent[S], axis=1)
+            S = S[ok]
+            drawn += k
+            n_rounds += 1
+            if not len(S):
+                continue
+            ts = time.perf_counter()
+            results = solve_five_point_batch(L[S], Rr[S], seed=int(gen.integers(2**31)))
+            t_solve += time.perf_counter() - ts
+            ts = time.perf_counter()
+            Rs, bs = [], []
+            for res in results:
+                if res.n_positive:
+                    m = res.is_positive
+                    Rs.append(res.R[m].real)
+                    bs.append(res.b[m].real)
+            if Rs:
+                Rh = np.concatenate(Rs)
+                th = -np.concatenate(bs)
+                th /= np.linalg.norm(th, axis=1, keepdims=True)
+                good = np.all(np.isfinite(Rh), axis=(1, 2)) & np.all(np.isfinite(th), axis=1)
+                Rh, th = Rh[good], th[good]
+                Eh = _essential(Rh, th)
+                H = len(Eh)
+                n_hyp += H
+                cost = np.zeros(H)
+                ninl = np.zeros(H, dtype=int)
+                nscored = np.zeros(H, dtype=int)
+                alive = np.ones(H, dtype=bool)
+                loglam = np.zeros(H)
+                eps_b = best[3] / n if best is not None else 0.0
+                A = _sprt_threshold(eps_b, delta) if (sprt and best is not None) else np.inf
+                la, lr = (math.log(delta / eps_b), math.log((1 - delta) / (1 - eps_b))) \
+                    if np.isfinite(A) else (0.0, 0.0)
+                for lo_ in range(0, n, block):
+                    idx = perm[lo_:lo_ + block]
+                    ia = np.nonzero(alive)[0]
+                    if not len(ia):
+                        break
+                    z = _sampson(Eh[ia], L[idx], Rr[idx], vl[idx], vr[idx])
+                    cost[ia] += _rho(z, T).sum(axis=1)
+                    inl = np.abs(z) <= threshold
+                    ni = inl.sum(axis=1)
+                    ninl[ia] += ni
+                    nscored[ia] += len(idx)
+                    if np.isfinite(A):
+                        loglam[ia] += ni * la + (len(idx) - ni) * lr
+                        dead = loglam[ia] > math.log(A)
+                        alive[ia[dead]] = False
+                n_rej += int((~alive).sum())
+                if alive.any():
+                    cand = np.nonzero(alive)[0]
+                    i = int(cand[np.argmin(cost[cand])])
+                    # delta: the fraction of pairs consistent with a model, over the models of
+                    # the round other than its best (almost all of them wrong)
+                    if H > 1:
+                        others = np.arange(H) != i
+                        delta = float(np.clip(np.median(ninl[others] / nscored[others]), 1e-3, 0.5))
+                    t_score += time.perf_counter() - ts
+                    if best is None or cost[i] < best[0]:
+                        R1, t1, c1 = Rh[i], th[i], float(cost[i])
+                        if local_optimization:
+                            tl = time.perf_counter()
+                            R1, t1, c1 = lo(R1, t1, c1)
+                            n_lo += 1
+                            t_lo += time.perf_counter() - tl
+                        z = _sampson(_essential(R1, t1)[None], L, Rr, vl, vr)[0]
+                        m1 = int(np.count_nonzero(np.abs(z) <= threshold))
+                        if best is None or c1 < best[0]:
+                            best = (c1, R1, t1, m1, np.abs(z) <= threshold)
+                            required = required_iterations(m1 / n, confidence)
+                else:
+                    t_score += time.perf_counter() - ts
             else:
                 t_score += time.perf_counter() - ts
-        else:
-            t_score += time.perf_counter() - ts
-        if best is not None and prosac is not None:
-            # PROSAC's maximality rule (Chum & Matas 2005, section 2.3): the samples came
-            # from the top-ranked prefix, so its inlier ratio sets the subsets needed
-            top = prosac.order[:prosac.n]
-            required = min(required, required_iterations(
-                np.count_nonzero(best[4][top]) / prosac.n, confidence))
-        if best is not None and drawn >= required:
-            reached = True
-            break
+            if best is not None and prosac is not None:
+                # PROSAC's maximality rule (Chum & Matas 2005, section 2.3): the samples came
+                # from the top-ranked prefix, so its inlier ratio sets the subsets needed
+                top = prosac.order[:prosac.n]
+                required = min(required, required_iterations(
+                    np.count_nonzero(best[4][top]) / prosac.n, confidence))
+            if best is not None and drawn >= required:
+                reached = True
+                break
 
-    if best is None:
-        timings = {"solve": t_solve, "score": t_score, "local": t_lo}
-        rot = _rotation_ransac(L, Rr, sl, sr, threshold, gen)
-        if rot is None:
-            return _failure(-1, "", n, confidence, cap, sl, sr, seed_rec, t_start,
-                            n_iterations=drawn, n_hypotheses=n_hyp, n_rounds=n_rounds,
-                            timings=timings)
-        best_rot, inl = rot
-        return _result(best_rot, None, inl, np.full(n, np.nan), 2,
-                       " (no five-point solution; a rotation fits the inliers)", locals(),
-                       t_start, timings)
+        if best is None:
+            timings = {"solve": t_solve, "score": t_score, "local": t_lo}
+            rot = _rotation_ransac(L, Rr, sl, sr, threshold, gen)
+            if rot is None:
+                return _failure(-1, "", n, confidence, cap, sl, sr, seed_rec, t_start,
+                                n_iterations=drawn, n_hypotheses=n_hyp, n_rounds=n_rounds,
+                                timings=timings)
+            best_rot, inl = rot
+            return _result(best_rot, None, inl, np.full(n, np.nan), 2,
+                           " (no five-point solution; a rotation fits the inliers)", locals(),
+                           t_start, timings)
 
-    # ------------------------------------------------------------ final refinement and checks
-    tl = time.perf_counter()
-    R, t = best[1], best[2]
-    fac = 1.0
-    z = _sampson(_essential(R, t)[None], L, Rr, vl, vr)[0]
-    mask = np.abs(z) <= threshold
-    for _ in range(3 if refine else 0):
-        if mask.sum() < _SAMPLE + 1:
-            break
-        R, t, _, _ = _gauss_newton(R, t, L[mask], Rr[mask], vl[mask] * fac ** 2,
-                                   vr[mask] * fac ** 2, lambda z: np.ones_like(z), 20)
+        # ------------------------------------------------------------ final refinement and checks
+        tl = time.perf_counter()
+        R, t = best[1], best[2]
+        fac = 1.0
         z = _sampson(_essential(R, t)[None], L, Rr, vl, vr)[0]
-        if not given:                                 # estimated noise level
-            fac = max(1.4826 * float(np.median(np.abs(z[mask]))), 1e-6)
-        new = np.abs(z) <= threshold * fac
-        if np.array_equal(new, mask):
+        mask = np.abs(z) <= threshold
+        for _ in range(3 if refine else 0):
+            if mask.sum() < _SAMPLE + 1:
+                break
+            R, t, _, _ = _gauss_newton(R, t, L[mask], Rr[mask], vl[mask] * fac ** 2,
+                                       vr[mask] * fac ** 2, lambda z: np.ones_like(z), 20)
+            z = _sampson(_essential(R, t)[None], L, Rr, vl, vr)[0]
+            if not given_scale:                           # estimated noise level
+                fac = max(1.4826 * float(np.median(np.abs(z[mask]))), 1e-6)
+            new = np.abs(z) <= threshold * fac
+            if np.array_equal(new, mask):
+                break
+            mask = new
+        if not given_scale:
+            sl, sr, vl, vr = sl * fac, sr * fac, vl * fac ** 2, vr * fac ** 2
+            fac_total *= fac
+        zf = z / fac
+        inl = np.abs(zf) <= threshold
+        m = int(inl.sum())
+
+        if given_scale or prosac is not None or drawn >= cap or required_iterations(m / n, confidence) <= drawn:
             break
-        mask = new
-    if not given:
-        sl, sr, vl, vr = sl * fac, sr * fac, vl * fac ** 2, vr * fac ** 2
-    zf = z / fac
-    inl = np.abs(zf) <= threshold
-    m = int(inl.sum())
+        # the estimated noise level is below the nominal one, so fewer pairs are inliers than
+        # the search assumed when it stopped: go on sampling at the estimated level (now as if
+        # given), with the refined pose as the best so far, until its own confidence is reached
+        given_scale = True
+        z = _sampson(_essential(R, t)[None], L, Rr, vl, vr)[0]
+        best = (float(np.sum(_rho(z, T))), R, t, m, np.abs(z) <= threshold)
+        required = required_iterations(m / n, confidence)
+        reached = False
     std, cond = _precision(R, t, L[inl], Rr[inl], vl[inl], vr[inl])
     t_lo += time.perf_counter() - tl
     if prosac is None:
@@ -944,7 +959,7 @@ def _result(R, t, inl, z, status, extra, v, t_start, timings):
         required_iterations=int(v["required"]),
         max_iterations=v["cap"], n_hypotheses=v["n_hyp"], n_rejected=v["n_rej"],
         n_rounds=v["n_rounds"], n_local_optimizations=v["n_lo"], sigma=v["sl"],
-        sigma_right=v["sr"], scale=float(v.get("fac", 1.0)) if not v["given"] else
+        sigma_right=v["sr"], scale=float(v.get("fac_total", 1.0)) if not v["given"] else
         (1.4826 * float(np.median(np.abs(z[inl]))) if m else float("nan")),
         rotation_std=float(np.sqrt(np.sum(std[:3] ** 2))),
         translation_std=float(np.sqrt(np.sum(std[3:] ** 2))),

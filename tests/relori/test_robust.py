@@ -239,3 +239,18 @@ def test_bad_input():
                         ("max_iterations", 2.5), ("threshold", -1.0)):
         with pytest.raises(ValueError, match=name):
             estimate_relative_pose(s.left_px, s.right_px, s.K, **{name: value})
+
+
+def test_estimated_scale_keeps_the_confidence_rule():
+    """Without sigma the search first scores at a nominal 1e-3 rad; when the estimated noise
+    level is much lower, fewer pairs are inliers than the search assumed when it stopped. A
+    success must still have drawn the subsets its final inlier ratio needs (the search goes
+    on at the estimated level), and the estimated level is reported against the nominal one."""
+    s, p1, p2, inlier = _with_outliers(150, 0.35, 0, noise=0.05)
+    rays = from_pixels(p1, p2, s.K)
+    r = robust_orientation(rays.left, rays.right, seed=0)
+    assert r.success and r.confidence_reached
+    assert r.n_iterations >= r.required_iterations
+    # 0.05 px at f = 800 is 6e-5 rad: the estimate is far below the nominal 1e-3 rad
+    assert 0.01 < r.scale < 0.5 and np.allclose(r.sigma, 1e-3 * r.scale)
+    assert np.count_nonzero(r.inliers & ~inlier) <= 3
