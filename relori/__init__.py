@@ -3,7 +3,9 @@
 Every exact solution of the five-pair problem by polynomial homotopy
 continuation (:func:`solve_five_point`), classified and certified, and Horn's
 iterative least-squares solution for n >= 5 pairs seeded by them
-(:func:`relative_orientation`).
+(:func:`relative_orientation`); robust estimation from matches with wrong ones
+among them (:func:`estimate_relative_pose`, :func:`robust_orientation`), and
+surveys of very many instances on a Dask cluster (:mod:`relori.survey`).
 
 Conventions
 -----------
@@ -18,8 +20,9 @@ Frobenius norm and a canonical sign.
 
 Modules, in pipeline order: :mod:`relori.quaternion`, :mod:`relori.rays`,
 :mod:`relori.coplanarity`, :mod:`relori.solutions`, :mod:`relori.fivepoint`,
-:mod:`relori.groups`, :mod:`relori.iterative`, :mod:`relori.estimate`,
-:mod:`relori.cli`.
+:mod:`relori.groups`, :mod:`relori.iterative`, :mod:`relori.critical`,
+:mod:`relori.estimate`, :mod:`relori.robust`, :mod:`relori.images`,
+:mod:`relori.survey`, :mod:`relori.cli`.
 """
 
 from . import coplanarity, quaternion, solutions
