@@ -116,14 +116,16 @@ class WorkingSystem:
         return out
 
     def infinity_measure(self, X) -> np.ndarray:
-        """``min_g |h_g| / ||x_g||`` over affine groups (inf if there are none)."""
+        """``min_g |h_g| / ||x_g||`` over affine groups (inf if there are none; NaN for the
+        non-finite endpoints of failed paths, which no comparison counts as at infinity)."""
         X = np.asarray(X)
         out = np.full(X.shape[:-1], np.inf)
-        for g, idx in enumerate(self.groups):
-            h = self.homogenizer[g]
-            if h >= 0:
-                nrm = np.linalg.norm(X[..., list(idx)], axis=-1)
-                out = np.minimum(out, np.abs(X[..., h]) / np.maximum(nrm, 1e-300))
+        with np.errstate(invalid="ignore", over="ignore"):
+            for g, idx in enumerate(self.groups):
+                h = self.homogenizer[g]
+                if h >= 0:
+                    nrm = np.linalg.norm(X[..., list(idx)], axis=-1)
+                    out = np.minimum(out, np.abs(X[..., h]) / np.maximum(nrm, 1e-300))
         return out
 
 
