@@ -1393,8 +1393,11 @@ def refine(rays, q, b=None, *, d=None, scheme: str = "rev", weights="ijcv", sigm
     q_arr = quat._as_array(q, "q", 4, allow_complex=False)
     if q_arr.ndim != 1:
         raise ValueError(f"q must have shape (4,), got {q_arr.shape}; use refine_many")
-    out = refine_many(rays, q_arr[None], None if b is None else np.asarray(b, float)[None],
-                      d=None if d is None else np.asarray(d, float)[None], scheme=scheme,
+    # (checked here, not cast: a complex b or d is refused with its name, as q is)
+    b = None if b is None else quat._as_array(b, "b", 3, allow_complex=False)
+    d = None if d is None else quat._as_array(d, "d", 4, allow_complex=False)
+    out = refine_many(rays, q_arr[None], None if b is None else b[None],
+                      d=None if d is None else d[None], scheme=scheme,
                       weights=weights, sigma=sigma, sigma_right=sigma_right, options=options)
     return out[0]
 

@@ -191,3 +191,15 @@ def test_empty_batch_is_an_empty_list():
         solve_five_point_batch(e, e, digits=3)
     with pytest.raises(ValueError, match="^left and right must have the same shape"):
         solve_five_point_batch(e, UNIT_R)
+
+
+def test_refine_refuses_complex_baseline_and_d():
+    """A complex b or d is refused with its name (it was cast to real with a ComplexWarning)."""
+    from relori import refine
+    s = synthetic_scene(20, rng=1)
+    with pytest.raises(ValueError, match="b must be real"):
+        refine(s.rays, s.q, s.b + 0j)
+    with pytest.raises(ValueError, match="d must be real"):
+        refine(s.rays, s.q, d=np.r_[0.0, s.b] + 0j)
+    with pytest.raises(ValueError, match="b"):
+        refine(s.rays, s.q, np.ones(4))
