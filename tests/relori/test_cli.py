@@ -399,3 +399,12 @@ def test_survey_is_a_subcommand(tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
         main(["--help"])
     assert e.value.code == 0 and "survey" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("spec", ["-800,800,320,240", "800,0,320,240", "800,800,nan,240"])
+def test_bad_intrinsics_option_is_named(tmp_path, capsys, spec):
+    f = tmp_path / "px.csv"
+    f.write_text("\n".join("1,2,3,4" for _ in range(5)) + "\n")
+    assert main(["fivepoint", str(f), f"--K={spec}"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--K" in err and "focal lengths" in err
