@@ -461,7 +461,8 @@ def _add_solve(sub):
                    help="with --random: image noise in pixels (default 0.5)")
     s.add_argument("--seeds", default="five_point", choices=["five_point", "group", "random"])
     s.add_argument("--robust", action="store_true",
-                   help="random five-pair subsets with a robust cost (needs --sigma), then refine on inliers")
+                   help="random five-pair subsets with a robust cost, then refine on inliers (without "
+                        "--sigma the noise level is estimated first)")
     s.add_argument("--sigma", type=float, default=None,
                    help="ray direction noise (radians; pixels / focal length) for weights and chi-square")
     s.add_argument("--leave-one-out", dest="leave_one_out", default="auto", choices=list(_LEAVE_ONE_OUT),

@@ -828,6 +828,11 @@ class EstimateResult:
         which every start was refined first; None for one stage.
     sample_search : SearchResult or None
         The minima found on that sample (the starts of the second stage).
+    sigma_estimated : float or None
+        With ``robust=True`` and no ``sigma``: the ray-direction standard
+        deviation (radians) estimated by :func:`relori.robust.robust_orientation`
+        from its inliers and used for the robust cost and the refinement (the
+        chi-square test is then not independent of the data).
     curvature : float
         Relative curvature (Bates & Watts 1980) of the whitened coplanarity
         errors along the flattest direction of ``critical``:
@@ -867,6 +872,7 @@ class EstimateResult:
     sample_size: int | None = None
     sample_search: SearchResult | None = None
     curvature: float = float("nan")
+    sigma_estimated: float | None = None
 
     def __getattr__(self, name):
         if name in _DELEGATED:
@@ -926,6 +932,7 @@ class EstimateResult:
             "leave_one_out": None if self.leave_one_out is None else self.leave_one_out.to_dict(),
             "robust": None if self.robust is None else self.robust.to_dict(),
             "warnings": list(self.warnings),
+            "sigma_estimated": self.sigma_estimated,
             "rotation": None if self.rotation is None else self.rotation.to_dict(),
             "critical": None if self.critical is None else {
                 "condition": _finite_or_none(self.critical.condition),
@@ -1582,8 +1589,11 @@ def relative_orientation(left, right=None, *, seeds: str = "five_point", seed=No
         pairs (:class:`RobustOptions`), adaptive stopping at the chosen
         confidence, then Horn's iteration (``scheme``, ``weights``,
         ``options``) on the inliers.  ``seeds``, ``n_subsets``, ``group``
-        and ``n_random`` are not used.  Needs ``n >= 6`` and, for the msac
-        and ransac costs, ``sigma``.
+        and ``n_random`` are not used.  Needs ``n >= 6``.  Without
+        ``sigma`` (msac and ransac costs) the noise level is estimated first
+        by :func:`relori.robust.robust_orientation` (MAD of its inliers'
+        normalised errors) and used as ``sigma``; ``sigma_estimated`` and the
+        message say so.
     robust_options : RobustOptions or str, optional
         Settings or a preset name (:data:`ROBUST_PRESETS`); the
         ``"default"`` preset if None.
@@ -1645,8 +1655,9 @@ def relative_orientation(left, right=None, *, seeds: str = "five_point", seed=No
         unequal counts, ``n < 5`` or fewer than 5 distinct pairs
         (:func:`count_distinct_pairs`); unknown ``seeds``, ``scheme`` or
         ``weights``; bad ``sigma``, ``n_subsets``, ``n_random``, ``loo_level``;
-        ``robust=True`` with ``n < 6``, or with the msac/ransac cost but
-        without ``sigma``; bad ``robust_options``.
+        ``robust=True`` with ``n < 6``, or without ``sigma`` on data whose
+        noise level the robust estimator cannot determine; bad
+        ``robust_options``.
 
     Notes
     -----
@@ -1848,16 +1859,26 @@ def _relative_orientation_robust(t0, rays, *, seeds, seed, scheme, weights, sigm
                          f"{type(robust_options).__name__}")
     prob = _problem(rays, weights, sigma, sigma_right, options)
     S = _scheme(scheme)
-    if ro.cost != "lmeds" and not prob.sigma_given:
-        raise ValueError(f"sigma is required by robust=True with cost {ro.cost!r} (its threshold "
-                         "is in units of sigma, the ray-direction standard deviation in radians); "
-                         "give sigma or use RobustOptions(cost='lmeds')")
-    opts = prob.opts
-    if options is None:
-        opts = dataclasses.replace(opts, abandon_slow=False)  # one start: not expendable
     mode = five_point_mode
     seed_rec = int(seed) if isinstance(seed, numbers.Integral) and not isinstance(seed, bool) else None
     gen = quat.as_generator(seed)
+    sigma_estimated = None
+    if ro.cost != "lmeds" and not prob.sigma_given:
+        if sigma_right is not None:
+            raise ValueError("sigma_right needs sigma")
+        # no threshold to guess: the noise level of the inliers, estimated by the robust
+        # estimator (MAD of their normalised Sampson errors), sets the threshold's unit
+        from .robust import robust_orientation    # noqa: PLC0415 (robust imports estimate's peers)
+        est = robust_orientation(rays.left, rays.right, seed=int(gen.integers(2**63)))
+        if not np.isfinite(est.scale) or est.n_inliers < 6:
+            raise ValueError("sigma: not given, and the data do not determine it (the robust "
+                             f"estimator found {est.n_inliers} inliers: {est.message}); give sigma")
+        sigma_estimated = float(np.median(est.sigma))
+        sigma = sigma_estimated
+        prob = _problem(rays, weights, sigma, None, options)
+    opts = prob.opts
+    if options is None:
+        opts = dataclasses.replace(opts, abandon_slow=False)  # one start: not expendable
 
     refined, rep, t1, t_fp, code = _robust(rays, prob, S, opts, ro, gen, mode, weights, sigma,
                                            sigma_right)
@@ -1892,12 +1913,16 @@ def _relative_orientation_robust(t0, rays, *, seeds, seed, scheme, weights, sigm
             f"{rep.n_subsets} subsets")
     if notes:
         msg += "; " + "; ".join(notes)
+    if sigma_estimated is not None:
+        msg += (f"; sigma not given: estimated as {sigma_estimated:.3g} rad from the robust fit "
+                "(the chi-square test is not independent of it)")
     if loo is not None and loo.flagged.any():
         msg += f"; leave-one-out flags pair(s) {', '.join(map(str, loo.outliers))}"
     return EstimateResult(
         best=best, search=search, leave_one_out=loo, success=best is not None and status >= 0,
         status=status, message=msg, seeds="five_point", seed=seed_rec, n=n,
         n_starts=rep.n_hypotheses, subsets=rep.subsets, n_seed_solutions=rep.n_hypotheses,
+        sigma_estimated=sigma_estimated,
         timings={"seeding": t1 - t0, "five_point": t_fp, "refinement": t2 - t1,
                  "checks": t3 - t2, "leave_one_out": t4 - t3, "total": t4 - t0},
         robust=rep, warnings=tuple(warns), rotation=rot, critical=crit,

@@ -208,6 +208,10 @@ def part_features(seed, pair, ratio, cross_check, sigma_px, n_seeds, quiet):
               flush=True)
     res, dt = _robust(m.rays, SENSITIVITY_PX / f, seeds[0])
     runs.append(dict(seed=seeds[0], res=res, time=dt, repeat=True, sigma_px=SENSITIVITY_PX))
+    if not quiet:
+        print(f"[2] robust estimation, seed {seeds[0]}, no sigma (estimated)", file=sys.stderr, flush=True)
+    res, dt = _robust(m.rays, None, seeds[0])
+    runs.append(dict(seed=seeds[0], res=res, time=dt, repeat=True, sigma_px=None))
     first, again = runs[0]["res"], runs[n_seeds]["res"]
     same = bool(np.array_equal(first.q, again.q) and np.array_equal(first.inliers, again.inliers)
                 and np.array_equal(first.subsets, again.subsets))
@@ -416,7 +420,11 @@ def _report(args, argv, fp, sizes, feat, pair, machine, elapsed):
         ro, bo = _errors(res, pair) if res.success else (np.nan, np.nan)
         cl = _classes(chk, res.inliers)
         label = str(r["seed"])
-        if r["sigma_px"] != args.sigma_px:
+        if r["sigma_px"] is None:
+            sg = res.sigma_estimated
+            label += (f" (no sigma: estimated {sg * pair.K_left[0, 0]:.3f} px)" if sg is not None
+                      else " (no sigma)")
+        elif r["sigma_px"] != args.sigma_px:
             label += f" (sigma {r['sigma_px']} px)"
         elif r["repeat"]:
             label += " (again)"

@@ -307,7 +307,6 @@ def test_leave_one_out_option(capsys):
     (["fivepoint", "--random", "--K", "1,1,0,0"], ("--K",)),
     (["solve", "--random", "--n", "4"], ("at least 5",)),
     (["solve", "--random", "--seed", "-1"], ("non-negative",)),
-    (["solve", "--random", "--robust"], ("sigma",)),
     (["solve", "--random", "--sigma", "-1"], ("sigma",)),
     (["fivepoint", "--random", "--digits", "3"], ("digits",)),
     (["demo", "--seed", "-2"], ("non-negative",)),
@@ -408,3 +407,11 @@ def test_bad_intrinsics_option_is_named(tmp_path, capsys, spec):
     assert main(["fivepoint", str(f), f"--K={spec}"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "--K" in err and "focal lengths" in err
+
+
+def test_robust_solve_without_sigma_estimates_it(capsys):
+    """`relori solve --robust` needs no --sigma: the noise level is estimated (and reported)."""
+    assert main(["solve", "--random", "--n", "40", "--robust", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["success"] and 0 < out["sigma_estimated"] < 0.05
+    assert "sigma not given: estimated" in out["message"]

@@ -55,6 +55,26 @@ def _errors(res, s):
 # the real five-point solver
 
 
+def test_robust_without_sigma_estimates_the_noise_level():
+    """No threshold to guess: without sigma the noise level is estimated by the robust
+    estimator and used as sigma; the planted errors (15-100 sigma) are rejected all the same."""
+    s = synthetic_scene(40, rng=41, noise_px=NOISE_PX)
+    rays, good = _plant(s, 0.3, 41)
+    res = est.relative_orientation(rays, robust=True, seed=0)
+    assert res.success and res.status == 0, res.message
+    # the image noise is 0.5 px at f = 800 in each coordinate of each image: the estimate is
+    # that order of magnitude (within a factor 3 either way; 40 pairs)
+    assert SIGMA / 3 < res.sigma_estimated < 3 * SIGMA
+    assert "sigma not given: estimated" in res.message
+    assert res.to_dict()["sigma_estimated"] == res.sigma_estimated
+    assert not np.any(res.inliers[~good])
+    rot, base = _errors(res, s)
+    assert rot < 4 * np.linalg.norm(res.std[3:]) + 1e-9 and base < 0.05
+    # same seed, same result
+    again = est.relative_orientation(rays, robust=True, seed=0)
+    assert np.array_equal(again.q, res.q) and again.sigma_estimated == res.sigma_estimated
+
+
 @pytest.mark.parametrize("scene_seed,frac", [(41, 0.3), (42, 0.4)])
 def test_robust_recovers_truth_and_rejects_planted_errors(scene_seed, frac):
     s = synthetic_scene(40, rng=scene_seed, noise_px=NOISE_PX)
@@ -276,8 +296,8 @@ def test_robust_options_and_bad_input():
         with pytest.raises(ValueError, match=match):
             est.RobustOptions(**kwargs)
     s = synthetic_scene(10, rng=48, noise_px=NOISE_PX)
-    with pytest.raises(ValueError, match="sigma is required"):
-        est.relative_orientation(s.rays, robust=True)
+    with pytest.raises(ValueError, match="sigma_right needs sigma"):
+        est.relative_orientation(s.rays, robust=True, sigma_right=SIGMA)
     with pytest.raises(ValueError, match="at least 6 ray pairs"):
         est.relative_orientation(s.rays.subset(range(5)), robust=True, sigma=SIGMA)
     with pytest.raises(ValueError, match="robust_options"):
