@@ -266,14 +266,31 @@ def markdown_table(header, rows) -> str:
     return "\n".join(lines)
 
 
+_REPO = Path(__file__).resolve().parents[1]
+
+
+def shown_path(v):
+    """``v`` as a report shows it: an absolute path relative to the repository when it lies
+    inside it, else ``DIR`` (a scratch location of this machine, not part of the result)."""
+    if not (isinstance(v, (str, os.PathLike)) and os.path.isabs(v)):
+        return v
+    try:
+        return str(Path(v).resolve().relative_to(_REPO))
+    except ValueError:
+        return "DIR"
+
+
 def write_report(name: str, out_dir, title: str, argv, args, sections, *, figure: bool,
                  machine: dict = None, elapsed: float = None) -> Path:
     """Write ``<out_dir>/<name>.md``: title, command, parameters, machine, sections, figure link."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     machine = machine or machine_description()
-    cmd = "python -m studies." + name + ("" if not argv else " " + shlex.join(argv))
-    params = ", ".join(f"{k}={v}" for k, v in sorted(vars(args).items())
+    shown = [shown_path(a) if not a.startswith("--") else
+             "=".join([a.split("=", 1)[0]] + [shown_path(x) for x in a.split("=", 1)[1:]])
+             for a in map(str, argv or ())]
+    cmd = "python -m studies." + name + ("" if not shown else " " + shlex.join(shown))
+    params = ", ".join(f"{k}={shown_path(v)}" for k, v in sorted(vars(args).items())
                        if k not in ("out", "quiet", "no_plot"))
     now = datetime.datetime.now().astimezone().strftime("%Y-%m-%d %H:%M %Z")
     head = [f"# {title}", "",

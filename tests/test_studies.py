@@ -98,3 +98,22 @@ def test_results_do_not_depend_on_workers(tmp_path):
     keys = ("first", "ok", "n_real", "steps", "checked", "check_same", "cert_n", "cert_complete")
     assert [a[k] for k in keys] == [b[k] for k in keys]
     assert a["checked"] == 3 and a["cert_n"] == 2 and not a["silent"]
+
+
+def test_reports_name_no_path_of_this_machine(tmp_path):
+    """A scratch directory given on the command line is shown as DIR, a path inside the
+    repository relative to it: a committed report names no absolute path of the machine."""
+    import argparse
+    from pathlib import Path
+
+    from studies._common import shown_path, write_report
+    scratch = str(tmp_path / "scratch")
+    inside = str(Path(__file__).resolve().parents[1] / "studies" / "results")
+    args = argparse.Namespace(survey_out=scratch, target=inside, n=3)
+    md = write_report("probe", tmp_path, "probe", ["--survey-out", scratch, f"--target={inside}"],
+                      args, ["body"], figure=False, machine={k: "x" for k in (
+                          "cpu", "cpu_count", "usable_cpus", "platform", "python", "numpy", "blas",
+                          "load_average", "library_commit")}).read_text()
+    assert str(tmp_path) not in md and "--survey-out DIR" in md and "survey_out=DIR" in md
+    assert "--target=studies/results" in md and "target=studies/results" in md
+    assert shown_path("relative/dir") == "relative/dir" and shown_path(7) == 7
