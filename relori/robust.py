@@ -74,6 +74,8 @@ import time
 import numpy as np
 
 from relori import quaternion as quat
+from relori import solutions as _sol
+from relori.estimate import count_distinct_pairs
 from relori.iterative import _check_sigma as _check_sigma_iterative
 from relori.rays import _validate_K, _validate_pixels, _validate_rays
 
@@ -145,29 +147,12 @@ def default_max_iterations(confidence: float) -> int:
 
 
 # --------------------------------------------------------------------------- geometry
-def _skew(v):
-    """Cross-product matrices ``[v]_x`` (leading axes broadcast)."""
-    v = np.asarray(v, dtype=float)
-    S = np.zeros(v.shape[:-1] + (3, 3))
-    S[..., 0, 1], S[..., 0, 2] = -v[..., 2], v[..., 1]
-    S[..., 1, 0], S[..., 1, 2] = v[..., 2], -v[..., 0]
-    S[..., 2, 0], S[..., 2, 1] = -v[..., 1], v[..., 0]
-    return S
-
-
-def _cross(a, b):
-    """``a x b`` on the last axis (numpy's cross is slow on small arrays)."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
-
-
-_GENERATORS = _skew(np.eye(3))          # [e_k]_x, k = 0, 1, 2
+_GENERATORS = _sol.skew(np.eye(3))          # [e_k]_x, k = 0, 1, 2
 
 
 def _essential(R, t):
     """``[t]_x R`` normalised to unit Frobenius norm (broadcast over leading axes)."""
-    E = _skew(t) @ R
+    E = _sol.skew(t) @ R
     return E / np.linalg.norm(E, axis=(-2, -1), keepdims=True)
 
 
@@ -235,11 +220,11 @@ def sampson_errors(E, rays_left, rays_right, sigma, sigma_right=None) -> np.ndar
 def _depths(R, t, L, Rr):
     """Distances ``alpha`` (left) and ``beta`` (right) with ``beta r = alpha R l + t``."""
     m = L @ R.T
-    c = _cross(m, Rr)
+    c = quat.cross(m, Rr)
     cc = np.einsum("ij,ij->i", c, c)
     with np.errstate(divide="ignore", invalid="ignore"):
-        alpha = -np.einsum("ij,ij->i", _cross(t, Rr), c) / cc
-        beta = -np.einsum("ij,ij->i", _cross(t, m), c) / cc
+        alpha = -np.einsum("ij,ij->i", quat.cross(t, Rr), c) / cc
+        beta = -np.einsum("ij,ij->i", quat.cross(t, m), c) / cc
     return alpha, beta
 
 
@@ -260,16 +245,16 @@ def _decompose(E):
 
 def _tangent_basis(t):
     a = np.array([1.0, 0.0, 0.0]) if abs(t[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    u = _cross(t, a)
+    u = quat.cross(t, a)
     u /= np.linalg.norm(u)
-    return np.stack([u, _cross(t, u)], axis=1)
+    return np.stack([u, quat.cross(t, u)], axis=1)
 
 
 def _rodrigues(w):
     th = float(np.linalg.norm(w))
     if th < 1e-300:
         return np.eye(3)
-    K = _skew(w / th)
+    K = _sol.skew(w / th)
     return np.eye(3) + math.sin(th) * K + (1 - math.cos(th)) * (K @ K)
 
 
@@ -287,11 +272,6 @@ def _irls_weights(z, T):
 
 
 # --------------------------------------------------------------------------- local optimisation
-def _perturb(R, t, B, step):
-    t1 = t + B @ step[3:]
-    return _rodrigues(step[:3]) @ R, t1 / np.linalg.norm(t1)
-
-
 def _sampson_jacobian(R, t, B, L, Rr, vl, vr):
     """``z`` and its exact Jacobian (m, 5) in ``(omega, tau)`` for ``E = [t]_x R`` (unnormalised).
 
@@ -300,7 +280,7 @@ def _sampson_jacobian(R, t, B, L, Rr, vl, vr):
     ``s^2 = v_l g_l + v_r g_r``: ``dz = de / s - e ds / s^2`` (``|E|_F = sqrt 2``
     stays constant, so no normalisation enters).
     """
-    T = _skew(t)
+    T = _sol.skew(t)
     E = T @ R
     El = L @ E.T
     Er = Rr @ E
@@ -309,7 +289,7 @@ def _sampson_jacobian(R, t, B, L, Rr, vl, vr):
     gl = np.einsum("ij,ij->i", Er, Er) - erl ** 2
     gr = np.einsum("ij,ij->i", El, El) - e ** 2
     s = np.sqrt(np.maximum(vl * gl + vr * gr, 1e-300))
-    dE = np.concatenate([T @ _GENERATORS @ R, _skew(B.T) @ R])  # (5, 3, 3)
+    dE = np.concatenate([T @ _GENERATORS @ R, _sol.skew(B.T) @ R])  # (5, 3, 3)
     dEl = L[None] @ dE.transpose(0, 2, 1)                  # (5, m, 3)
     dEr = Rr[None] @ dE
     de = np.einsum("kmi,mi->km", dEl, Rr)
@@ -724,7 +704,7 @@ def robust_orientation(rays_left, rays_right, *, sigma=None, sigma_right=None,
 
     vl, vr = sl ** 2, sr ** 2
     T = threshold * max_scale
-    n_distinct = len(np.unique(np.hstack([L, Rr]), axis=0))
+    n_distinct = count_distinct_pairs(L, Rr)
     if n_distinct < _SAMPLE + 1:
         return _failure(3, f": {n_distinct} distinct pairs in {n} rows (at least 6 needed)", n,
                         confidence, cap, sl, sr, seed_rec, t_start)
@@ -839,9 +819,8 @@ def robust_orientation(rays_left, rays_right, *, sigma=None, sigma_right=None,
                             t_lo += time.perf_counter() - tl
                         z = _sampson(_essential(R1, t1)[None], L, Rr, vl, vr)[0]
                         m1 = int(np.count_nonzero(np.abs(z) <= threshold))
-                        if best is None or c1 < best[0]:
-                            best = (c1, R1, t1, m1, np.abs(z) <= threshold)
-                            required = required_iterations(m1 / n, confidence)
+                        best = (c1, R1, t1, m1, np.abs(z) <= threshold)   # lo never raises c1
+                        required = required_iterations(m1 / n, confidence)
                 else:
                     t_score += time.perf_counter() - ts
             else:
@@ -892,17 +871,18 @@ def robust_orientation(rays_left, rays_right, *, sigma=None, sigma_right=None,
         zf = z / fac
         inl = np.abs(zf) <= threshold
         m = int(inl.sum())
-
-        if given_scale or prosac is not None or drawn >= cap or required_iterations(m / n, confidence) <= drawn:
+        t_lo += time.perf_counter() - tl
+        if given_scale or prosac is not None or drawn >= cap or \
+                required_iterations(m / n, confidence) <= drawn:
             break
         # the estimated noise level is below the nominal one, so fewer pairs are inliers than
         # the search assumed when it stopped: go on sampling at the estimated level (now as if
         # given), with the refined pose as the best so far, until its own confidence is reached
         given_scale = True
-        z = _sampson(_essential(R, t)[None], L, Rr, vl, vr)[0]
-        best = (float(np.sum(_rho(z, T))), R, t, m, np.abs(z) <= threshold)
+        best = (float(np.sum(_rho(zf, T))), R, t, m, inl)      # zf: z at the estimated level
         required = required_iterations(m / n, confidence)
         reached = False
+    tl = time.perf_counter()
     std, cond = _precision(R, t, L[inl], Rr[inl], vl[inl], vr[inl])
     t_lo += time.perf_counter() - tl
     if prosac is None:
@@ -911,7 +891,7 @@ def robust_orientation(rays_left, rays_right, *, sigma=None, sigma_right=None,
     timings = {"solve": t_solve, "score": t_score, "local": t_lo}
 
     # status: the confidence, then what the inliers can determine
-    distinct = len(np.unique(np.hstack([L[inl], Rr[inl]]), axis=0)) if m else 0
+    distinct = count_distinct_pairs(L[inl], Rr[inl]) if m else 0
     status, extra = 0, ""
     if not reached:
         status = 1
@@ -1030,7 +1010,7 @@ def _rotation_ransac(L, Rr, sl, sr, threshold, gen, k=256):
         return None
     Rh = _kabsch(L[S], Rr[S], w[S])
     m = L[None] @ Rh.transpose(0, 2, 1)
-    ang2 = np.sum(_cross(m, Rr[None]) ** 2, axis=2) * w
+    ang2 = np.sum(quat.cross(m, Rr[None]) ** 2, axis=2) * w
     ok = (ang2 <= 2.0 * threshold ** 2) & (np.einsum("hmi,mi->hm", m, Rr) > 0)
     i = int(np.argmax(ok.sum(axis=1)))
     inl = ok[i]
@@ -1039,12 +1019,12 @@ def _rotation_ransac(L, Rr, sl, sr, threshold, gen, k=256):
             return None
         R = _kabsch(L[inl], Rr[inl], w[inl])
         mm = L @ R.T
-        new = (np.sum(_cross(mm, Rr) ** 2, axis=1) * w <= 2.0 * threshold ** 2) & \
+        new = (np.sum(quat.cross(mm, Rr) ** 2, axis=1) * w <= 2.0 * threshold ** 2) & \
             (np.einsum("mi,mi->m", mm, Rr) > 0)
         if np.array_equal(new, inl):
             break
         inl = new
-    if len(np.unique(np.hstack([L[inl], Rr[inl]]), axis=0)) < _SAMPLE + 1:
+    if count_distinct_pairs(L[inl], Rr[inl]) < _SAMPLE + 1:
         return None
     return R, inl
 
@@ -1085,7 +1065,7 @@ def _pure_rotation(L, Rr, sl, sr, z, level=1e-3):
     w = 1.0 / (sl ** 2 + sr ** 2)
     R = _kabsch(L, Rr, w)
     mm = L @ R.T
-    u2 = float(np.sum(np.sum(_cross(mm, Rr) ** 2, axis=1) * w))
+    u2 = float(np.sum(np.sum(quat.cross(mm, Rr) ** 2, axis=1) * w))
     z2 = float(np.sum(z * z))
     s2 = max(z2 / max(m - 5, 1), 1e-4)
     if (u2 - z2) / s2 <= chi2.ppf(1 - level, m + 2) and np.all(np.einsum("ij,ij->i", mm, Rr) > 0):
@@ -1163,8 +1143,8 @@ def estimate_relative_pose(points1, points2, K1, K2=None, *, sigma_px: float = 1
     if p1.shape[0] != p2.shape[0]:
         raise ValueError(f"points1 and points2 must have the same number of points, got "
                          f"{p1.shape[0]} and {p2.shape[0]}")
-    Ka = _check_pinhole(K1, "K1")
-    Kb = Ka if K2 is None else _check_pinhole(K2, "K2")
+    Ka = _validate_K(K1, "K1")
+    Kb = Ka if K2 is None else _validate_K(K2, "K2")
     if not isinstance(sigma_px, numbers.Real) or isinstance(sigma_px, bool) \
             or not np.isfinite(sigma_px) or sigma_px <= 0:
         raise ValueError(f"sigma_px must be a positive finite number (pixels), got {sigma_px!r}")
@@ -1173,14 +1153,6 @@ def estimate_relative_pose(points1, points2, K1, K2=None, *, sigma_px: float = 1
     return robust_orientation(L, Rr, sigma=sl, sigma_right=sr, confidence=confidence,
                               max_iterations=max_iterations, quality=quality, seed=seed,
                               refine=refine, **options)
-
-
-def _check_pinhole(K, name):
-    K = _validate_K(K, name)
-    if K[0, 0] <= 0 or K[1, 1] <= 0 or K[2, 2] <= 0 or np.any(K[[1, 2, 2], [0, 0, 1]] != 0):
-        raise ValueError(f"{name} must be a pinhole intrinsic matrix (upper triangular, positive "
-                         f"focal lengths K[0, 0], K[1, 1] and K[2, 2] > 0), got {K.tolist()}")
-    return K
 
 
 def _rays_and_sigma(px, K, sigma_px):

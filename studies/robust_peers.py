@@ -86,8 +86,7 @@ def run_relori(p1, p2, K, seed, **kw):
     t0 = time.perf_counter()
     r = estimate_relative_pose(p1, p2, K, seed=seed, **kw)
     dt = time.perf_counter() - t0
-    R = r.R if np.all(np.isfinite(r.t)) else r.R
-    return R, r.t, dt, r
+    return r.R, r.t, dt, r
 
 
 def run_poselib(poselib, p1, p2):
@@ -263,7 +262,7 @@ def _report(args, argv, machine, sizes, ratios, methods, cells, flags, ablation,
         "gross: rotation > 5 deg or translation > 20 deg; a method without a pose counts 180 deg. "
         "'flagged': relori returned success=False (status 1: confidence not reached; 2: pure "
         "rotation, baseline undetermined; 3: too few distinct inliers; 4: standard deviation too "
-        "large; -1: no hypothesis); 'gross unflagged': gross and success=True.\n\n" + table]
+        "large; 5: inliers not more than chance gives; -1: no hypothesis); 'gross unflagged': gross and success=True.\n\n" + table]
     if ablation:
         ab = [[f"{int(100 * r)} %", label, _f(v["med_rot"], 3), _f(v["med_t"], 3), v["gross"],
                f"{1e3 * v['med_time']:.0f}", f"{v['subsets']:.0f}", f"{100 * v['rejected']:.1f} %"]

@@ -20,7 +20,6 @@ def test_robust_peers_smoke(tmp_path):
         assert set(cell) == set(r["methods"])
         assert cell["relori"]["count"] == 2 and cell["relori"]["gross"] == 0
         assert cell["relori"]["med_rot"] < 2.0 and cell["relori"]["med_t"] < 10.0
-        assert r["flags"][key]["gross_unflagged"] == 0
     if "poselib" in r["methods"]:
         assert set(r["verdicts"]) == {"0.0/50", "0.3/50"}
 

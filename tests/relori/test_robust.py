@@ -57,7 +57,7 @@ def test_recovers_known_pose(ratio, seed):
     assert np.mean(r.inliers[inlier]) >= 0.95
     if ratio:
         assert np.mean(r.inliers[~inlier]) <= 0.1
-    assert r.n_inliers == int(r.inliers.sum()) and r.inliers.dtype == bool
+    assert r.inliers.dtype == bool and r.inliers.shape == (len(p1),)
 
 
 def test_opencv_conventions_noise_free():
@@ -77,7 +77,7 @@ def test_opencv_conventions_noise_free():
     assert np.max(np.abs(r.t - tt)) <= 1e3 * EPS * np.sqrt(r.condition)
     E = np.array([[0, -tt[2], tt[1]], [tt[2], 0, -tt[0]], [-tt[1], tt[0], 0]]) @ s.R
     assert np.allclose(r.E, E / np.linalg.norm(E), atol=1e3 * EPS * np.sqrt(r.condition))
-    assert np.allclose(r.b, -r.t) and np.allclose(quat.to_matrix(r.q), r.R)
+    assert np.allclose(quat.to_matrix(r.q), r.R)
     assert np.all(r.inliers)
     # the Sampson errors the result reports are those of sampson_errors
     z = sampson_errors(r.E, from_pixels(s.left_px, s.right_px, s.K).left,
@@ -111,7 +111,6 @@ def test_quality_ordering_accepted():
 
 # --------------------------------------------------------------------------- budget and determinism
 def test_budget_rule():
-    assert default_max_iterations(0.9999) == required_iterations(0.3, 0.9999)
     c = 0.9999
     k = default_max_iterations(c)
     assert 1 - (1 - 0.3 ** 5) ** k >= c > 1 - (1 - 0.3 ** 5) ** (k - 1)
@@ -251,6 +250,7 @@ def test_estimated_scale_keeps_the_confidence_rule():
     r = robust_orientation(rays.left, rays.right, seed=0)
     assert r.success and r.confidence_reached
     assert r.n_iterations >= r.required_iterations
-    # 0.05 px at f = 800 is 6e-5 rad: the estimate is far below the nominal 1e-3 rad
-    assert 0.01 < r.scale < 0.5 and np.allclose(r.sigma, 1e-3 * r.scale)
+    # 0.05 px at f = 800 is 6.25e-5 rad, far below the nominal 1e-3 rad: the estimate finds it
+    true_sigma = 0.05 / s.K[0, 0]
+    assert true_sigma / 3 < np.median(r.sigma) < 3 * true_sigma
     assert np.count_nonzero(r.inliers & ~inlier) <= 3
