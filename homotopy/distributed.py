@@ -26,11 +26,11 @@ from __future__ import annotations
 import numpy as np
 
 from .homotopy import HomotopyStructure, StraightLineHomotopy
+from .jumps import duplicate_tolerance
 from .tracker import TrackState, coincidences, compile_program, track_waypoints
 
 __all__ = ["PathBlocks"]
 
-_EPS = np.finfo(float).eps
 _PROGRAMS: dict = {}             # per worker process: compiled programs by structure
 
 
@@ -129,13 +129,14 @@ class PathBlocks:
     def _run(self, fn, ph, blocks, args_of, local):
         """``fn(ph, *args_of(b))`` per block on the cluster; ``local(b)`` (not None: an idle block)
         here."""
-        todo = [i for i, b in enumerate(blocks) if local(b) is None]
+        here = [local(b) for b in blocks]
+        todo = [i for i, r in enumerate(here) if r is None]
         futs = {}
         if todo:
             [ph] = self.client.scatter([ph], broadcast=True, hash=False)
             futs = {i: self.client.submit(fn, ph, *args_of(blocks[i]), pure=False) for i in todo}
         got = dict(zip(futs, self.client.gather(list(futs.values()))))
-        return [got[i] if i in got else local(b) for i, b in enumerate(blocks)]
+        return [got.get(i, r) for i, r in enumerate(here)]
 
     def track_waypoints(self, h, x0, waypoints, options, *, active=None, refine_iterations=None,
                         quality=None, keep_waypoints=False, verdict=None, image=None, threads=None):
@@ -169,7 +170,7 @@ class PathBlocks:
         clean = good.all(axis=1)
         if clean.any():
             i = np.nonzero(clean)[0]
-            tol = np.maximum(verdict[2], np.minimum(64 * _EPS * cond[i], 1.0))
+            tol = duplicate_tolerance(cond[i], verdict[2])    # good paths: cond finite
             pts = x[i]
             if image is not None:
                 pts = np.concatenate([pts, pts[..., image]], axis=1)

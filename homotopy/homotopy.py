@@ -129,6 +129,32 @@ class WorkingSystem:
         return out
 
 
+#: The start systems (``mode`` of :func:`homogenize`, ``start_system`` of :func:`~homotopy.solve`).
+MODES = ("multihomogeneous", "total_degree")
+
+
+def _not_square(system) -> str:
+    """Why ``system`` is not square, with a hint when its equations are homogeneous in an
+    affine group (their solutions are then lines through 0, not isolated points)."""
+    msg = (f"system must be square: {system.n_equations} equations for a solution space of dimension "
+           f"{sum(g.dimension for g in system.groups)}")
+    for j, g in enumerate(system.groups):
+        if g.projective or len(g.indices) < 2:
+            continue
+        trial = list(system.groups)
+        trial[j] = VariableGroup(g.indices, True)
+        try:
+            system.with_groups(trial)          # raises unless every equation is homogeneous in g
+        except ValueError:
+            continue
+        names = ", ".join(system.variables[i] for i in g.indices)
+        msg += (f"; the equations are homogeneous in the variables ({names}) of an affine group, "
+                f"so their solutions are lines through 0: declare those variables a projective "
+                f"group, VariableGroup({g.indices}, projective=True), to count them up to scale")
+        break
+    return msg
+
+
 def homogenize(system: PolynomialSystem, mode: str = "multihomogeneous", rng=None) -> WorkingSystem:
     """Rewrite a system in homogeneous working coordinates.
 
@@ -150,12 +176,10 @@ def homogenize(system: PolynomialSystem, mode: str = "multihomogeneous", rng=Non
     -------
     WorkingSystem
     """
-    if mode not in ("multihomogeneous", "total_degree"):
+    if mode not in MODES:
         raise ValueError(f"mode must be 'multihomogeneous' or 'total_degree', got {mode!r}")
     if not system.is_square:
-        raise ValueError(
-            f"system must be square: {system.n_equations} equations for a solution space of "
-            f"dimension {sum(g.dimension for g in system.groups)}")
+        raise ValueError(_not_square(system))
     plan = _working_plan(system, mode)
     coef = system.term_coefficients
     L = system.term_parameter_coefficients

@@ -479,6 +479,12 @@ class _Parser:
             self.advance()
             col = self.tok[2]
             k = self.exponent(self.unary(), col)
+            # exponents are packed in fixed-width slots per variable: a power of a power must
+            # not outgrow the bound that keeps them apart
+            d = max((max(_unpack(e, self.width), default=0) for e in base.terms), default=0)
+            if d * k > _MAX_EXPONENT:
+                self.fail(col, f"the power has degree {d * k} in one variable (at most "
+                               f"{_MAX_EXPONENT})")
             base = _pow(base, k)
         return base
 

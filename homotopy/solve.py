@@ -38,11 +38,10 @@ import numpy as np
 
 from .bezout import multihomogeneous_bezout_number, total_degree_bezout_number
 from .endgame import EndgameOptions, EndgameResult, cauchy_endgame
-from .homotopy import StraightLineHomotopy, homogenize, random_gamma, random_patches
+from .homotopy import MODES, StraightLineHomotopy, homogenize, random_gamma, random_patches
 from .jumps import duplicate_tolerance, find_jumps, projective_distance
 from .result import STATUS_CODES, PathStatus, SolveResult
 from .start import linear_product_start_system, normalize_to_patches, total_degree_start_system
-from .system import VariableGroup
 from .tracker import CONSERVATIVE, DEFAULT, TrackCode, TrackerOptions, refine, track_waypoints
 
 __all__ = ["SolverOptions", "solve", "solve_homotopy", "parameter_homotopy", "as_generator"]
@@ -483,12 +482,9 @@ def _bounds(degrees_bytes, shape, dims, total):
             ("multihomogeneous", multihomogeneous_bezout_number(D, dims)))
 
 
-_START_SYSTEMS = ("multihomogeneous", "total_degree")
-
-
 def _check_system(system):
-    """ValueError for equations that are no condition (0 = 0) or inconsistent (1 = 0), and for a
-    system that is not square, saying when its equations are homogeneous in an affine group."""
+    """ValueError for equations that are no condition (0 = 0) or inconsistent (1 = 0); the
+    square check, with its hint on projective groups, is :func:`homogenize`'s."""
     live = (system.term_coefficients != 0) | (system.term_parameter_coefficients != 0).any(axis=1)
     m = system.n_equations
     has_terms = np.bincount(system.term_equation[live], minlength=m) > 0
@@ -501,25 +497,6 @@ def _check_system(system):
         k = int(np.argmin(varies))
         raise ValueError(f"system: equation {k} is a nonzero constant (no term depends on the "
                          f"variables): the system is inconsistent")
-    if system.is_square:
-        return
-    msg = (f"system must be square: {m} equations for a solution space of dimension "
-           f"{sum(g.dimension for g in system.groups)}")
-    for j, g in enumerate(system.groups):
-        if g.projective or len(g.indices) < 2:
-            continue
-        trial = list(system.groups)
-        trial[j] = VariableGroup(g.indices, True)
-        try:
-            system.with_groups(trial)          # raises unless every equation is homogeneous in g
-        except ValueError:
-            continue
-        names = ", ".join(system.variables[i] for i in g.indices)
-        msg += (f"; the equations are homogeneous in the variables ({names}) of an affine group, "
-                f"so their solutions are lines through 0: declare those variables a projective "
-                f"group, VariableGroup({g.indices}, projective=True), to count them up to scale")
-        break
-    raise ValueError(msg)
 
 
 def solve(system, *, start_system: str = "multihomogeneous", seed=None,
@@ -571,7 +548,7 @@ def solve(system, *, start_system: str = "multihomogeneous", seed=None,
     array([2.])
     """
     t_start = time.perf_counter()
-    if start_system not in _START_SYSTEMS:
+    if start_system not in MODES:
         raise ValueError(f"start_system must be 'multihomogeneous' or 'total_degree', got {start_system!r}")
     if system.n_parameters:
         raise ValueError("system: has parameters; use parameter_homotopy or fix them")

@@ -151,6 +151,8 @@ ERROR_CASES = [
     (["x^(1/3) + y"], {}, r"exponent 1/3 is not a non-negative integer"),
     (["x^y"], {}, r"exponent depends on y"),
     (["x^100000"], {}, r"exponent 100000 is too large"),
+    (["((((x^10000)^10000)^10000)^10000)^10000 + y"], {}, r"power has degree 100000000 in one"),
+    (["(x*y^2)^6000"], {}, r"power has degree 12000"),
     (["x/y + 1"], {}, r"column 3.*division by an expression in y"),
     (["x/(2 - 2)"], {}, r"division by zero"),
     (["x/a"], {"parameters": "a"}, r"division by an expression in a"),
