@@ -55,6 +55,7 @@ import sys
 import numpy as np
 
 from .fivepoint import MODES
+from .rays import _validate_K
 
 __all__ = ["main", "load_ray_pairs"]
 
@@ -300,10 +301,7 @@ def _intrinsics(spec, option):
     if len(fields) != 4 or not all(_is_number(f.strip()) for f in fields):
         raise ValueError(f"{option} must be 'fx,fy,cx,cy', got {spec!r}")
     fx, fy, cx, cy = (float(f) for f in fields)
-    if not all(np.isfinite(v) for v in (fx, fy, cx, cy)) or not (fx > 0 and fy > 0):
-        raise ValueError(f"{option}: the focal lengths fx, fy must be positive and every value "
-                         f"finite, got {spec!r}")
-    return np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1.0]])
+    return _validate_K(np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1.0]]), option)
 
 
 def _file_rays(args):

@@ -37,7 +37,7 @@ from typing import NamedTuple
 import numpy as np
 
 from relori import quaternion as quat
-from relori.rays import RayPairs
+from relori.rays import RayPairs, _finite_real
 
 __all__ = [
     "ClosestApproach",
@@ -334,12 +334,7 @@ def _weights(lp, r, b, sigma_l, sigma_r, sigma_0):
 
 def _check_sigmas(sigma_l, sigma_r, sigma_0, n):
     for name, s in (("sigma_l", sigma_l), ("sigma_r", sigma_r), ("sigma_0", sigma_0)):
-        a = np.asarray(s)
-        if np.iscomplexobj(a):
-            raise ValueError(f"{name} must be real, got a complex value")
-        if not (np.issubdtype(a.dtype, np.number) or a.dtype == bool):
-            raise ValueError(f"{name} must be a number or an array of numbers, got dtype {a.dtype}")
-        a = a.astype(float)
+        a = _finite_real(s, name)
         if not np.all(np.isfinite(a)) or np.any(a <= 0):
             raise ValueError(f"{name} must be finite and > 0")
         if name != "sigma_0" and a.ndim > 0 and a.shape[-1] not in (1, n):

@@ -67,6 +67,8 @@ from pathlib import Path
 
 import numpy as np
 
+from homotopy.tracker import default_threads
+
 from . import quaternion as quat
 from .fivepoint import MODES, solve_five_point_batch
 
@@ -178,16 +180,11 @@ def _summarize(res, left, right, truth, lo):
     owner = np.repeat(np.arange(m), length)                     # instance of each solution
     cat = (lambda name: np.concatenate([getattr(r, name) for r in res]) if length.sum()
            else np.zeros(0, dtype=bool))
-    real, positive, singular = cat("is_real"), cat("is_positive"), cat("is_singular")
+    real, positive = cat("is_real"), cat("is_positive")
     n_real = _per_instance(real, owner, m)
     n_pos = _per_instance(positive, owner, m)
-    n_sing = _per_instance(singular, owner, m)
-    jd, jr, nf, steps = (np.fromiter((getattr(r, a) for r in res), dtype=np.int64, count=m)
-                         for a in ("jumps_detected", "jumps_repaired", "n_failed", "n_steps"))
-    # FivePointResult.status without building its message: "ok" exactly when 20 non-singular
-    # solutions, no singular endpoint, no unrepaired jump and no failed path
-    is_ok = (length >= 20) & (n_sing == 0) & (jd <= jr) & (nf == 0)
-    status = np.where(is_ok, "ok", "degenerate").astype(object)
+    steps = np.fromiter((r.n_steps for r in res), dtype=np.int64, count=m)
+    status = np.array([r.status for r in res], dtype=str)     # the result's own rule
     found = 0
     if truth is not None:
         for i, r in enumerate(res):
@@ -197,7 +194,7 @@ def _summarize(res, left, right, truth, lo):
     n_ess = _n_essential(E, n_real)
     steps = int(steps.sum())
     bad = np.nonzero(status != "ok")[0]
-    names, counts = np.unique(status.astype(str), return_counts=True)
+    names, counts = np.unique(status, return_counts=True)
     bins = MAX_COUNT + 1
     out = dict(
         lo=np.int64(lo), hi=np.int64(lo + m),
@@ -212,7 +209,7 @@ def _summarize(res, left, right, truth, lo):
         n_steps=np.int64(steps),
         failed_index=(lo + bad).astype(np.int64), failed_left=np.asarray(left)[bad],
         failed_right=np.asarray(right)[bad],
-        failed_status=np.array([status[i] for i in bad], dtype=str).reshape(-1),
+        failed_status=status[bad],
         failed_message=np.array([res[i].message for i in bad], dtype=str).reshape(-1),
         failed_n_real=n_real[bad], failed_n_positive=n_pos[bad],
         failed_n_finite=np.array([res[i].n_finite for i in bad], dtype=np.int64),
@@ -237,8 +234,6 @@ def _solve_chunk(spec):
     t1 = time.perf_counter()
     rng = np.random.default_rng(np.random.SeedSequence(spec["seed"], spawn_key=(_SOLVER_STREAM, c)))
     res = solve_five_point_batch(L, R, seed=rng, mode=spec["mode"], threads=spec["threads"])
-    if not isinstance(res, list):
-        res = [res]
     t2 = time.perf_counter()
     out = _summarize(res, L, R, truth, spec["lo"])
     t3 = time.perf_counter()
@@ -626,8 +621,7 @@ def connect(scheduler=None, *, workers=None, timeout: float = 10.0):
     distributed = _dask()
     if scheduler is None:
         import logging
-        k = int(workers) if workers is not None else max(1, len(os.sched_getaffinity(0))
-                                                         if hasattr(os, "sched_getaffinity") else os.cpu_count())
+        k = int(workers) if workers is not None else default_threads()
         import dask
         with dask.config.set(_QUIET_CLUSTER):
             # no dashboard; the scheduler's HTTP endpoints on a free port (not 8787, which
@@ -666,13 +660,6 @@ _QUIET_CLUSTER = {"distributed.worker.profile.enabled": False,
                   "distributed.worker.memory.monitor-interval": "1s",
                   "distributed.admin.system-monitor.interval": "2s",
                   "distributed.admin.system-monitor.gil.enabled": False}
-
-
-class _LocalProcess:
-    """A stand-in client that runs tasks here, in order (``client="local-process"``)."""
-
-    def submit(self, fn, *a, **k):
-        return fn(*a)
 
 
 # --------------------------------------------------------------------------- survey
@@ -965,8 +952,14 @@ def run_survey_cli(args, *, stdout=None, stderr=None) -> int:
     Returns
     -------
     int
-        0 when every chunk finished, 2 for bad arguments, an unreachable
-        scheduler, a missing extra or a failed chunk (the message on stderr).
+        0 when every chunk finished, 2 when some did not.
+
+    Raises
+    ------
+    ValueError, ConnectionError
+        Bad arguments, a missing extra or a failed task (as ValueError), an
+        unreachable scheduler; :func:`relori.cli.main` turns them into its one
+        line ``relori: error: ...`` and exit status 2.
     """
     stdout = sys.stdout if stdout is None else stdout
     stderr = sys.stderr if stderr is None else stderr
@@ -975,13 +968,11 @@ def run_survey_cli(args, *, stdout=None, stderr=None) -> int:
         res = survey(args.kind, args.n, seed=args.seed, out=args.out, chunk_size=args.chunk_size,
                      scheduler=args.scheduler, workers=args.workers, mode=args.mode, inputs=args.input,
                      critical_form=args.critical_form, timeout=args.timeout, progress=bar)
-    except (ValueError, ConnectionError, ImportError, RuntimeError) as e:
+    except (ImportError, RuntimeError) as e:
+        raise ValueError(str(e)) from None
+    finally:
         if bar is not None:
             bar.close()
-        print(f"relori survey: error: {e}", file=stderr)
-        return 2
-    if bar is not None:
-        bar.close()
     if args.json:
         stdout.write(json.dumps(res.to_dict(), allow_nan=False) + "\n")
     else:

@@ -106,7 +106,7 @@ def test_complex_sigmas_are_refused():
         coplanarity.weights_ijcv(s.rays, s.q, s.b, sigma_l=np.full(6, 1.0 + 0j))
     with pytest.raises(ValueError, match="^sigma_0 must be real"):
         coplanarity.weights_rev(s.rays, s.q, s.d, sigma_0=1.0 + 0j)
-    with pytest.raises(ValueError, match="^sigma_r must be a number"):
+    with pytest.raises(ValueError, match="^sigma_r must be a numeric array"):
         coplanarity.weights_ijcv(s.rays, s.q, s.b, sigma_r="one")
 
 
@@ -201,5 +201,5 @@ def test_refine_refuses_complex_baseline_and_d():
         refine(s.rays, s.q, s.b + 0j)
     with pytest.raises(ValueError, match="d must be real"):
         refine(s.rays, s.q, d=np.r_[0.0, s.b] + 0j)
-    with pytest.raises(ValueError, match="b"):
+    with pytest.raises(ValueError, match=r"^b must have shape \(\.\.\., 3\)"):
         refine(s.rays, s.q, np.ones(4))

@@ -406,7 +406,7 @@ def test_bad_intrinsics_option_is_named(tmp_path, capsys, spec):
     f.write_text("\n".join("1,2,3,4" for _ in range(5)) + "\n")
     assert main(["fivepoint", str(f), f"--K={spec}"]) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "--K" in err and "focal lengths" in err
+    assert len(err.splitlines()) == 1 and "--K" in err and ("focal length" in err or "finite" in err)
 
 
 def test_robust_solve_without_sigma_estimates_it(capsys):

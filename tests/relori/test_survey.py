@@ -175,9 +175,8 @@ def test_cli_json_and_table(client, tmp_path):
     assert "SurveyResult" in out.getvalue() and "(0, 2)" in out.getvalue() and err.getvalue() == ""
     bad = _parser().parse_args(["survey", "--n", "6", "--out", str(tmp_path / "x"), "--no-progress",
                                 "--scheduler", f"tcp://127.0.0.1:{_unused_port()}", "--timeout", "1"])
-    err = io.StringIO()
-    assert run_survey_cli(bad, stdout=io.StringIO(), stderr=err) == 2
-    assert "no Dask scheduler answered" in err.getvalue()
+    with pytest.raises(ConnectionError, match="no Dask scheduler answered"):
+        run_survey_cli(bad, stdout=io.StringIO(), stderr=io.StringIO())
 
 
 def test_importable_without_dask_and_the_error_names_the_extra():
