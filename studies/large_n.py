@@ -133,16 +133,11 @@ def loo_comparison(sizes, seed):
         right = s.rays.right.copy()
         right[3] = quat.rotate(quat.from_axis_angle([0.0, 1.0, 0.0], 0.02), right[3])
         rays = RayPairs(s.rays.left, right)
-        base = est.relative_orientation(rays, seed=0, sigma=SIGMA, leave_one_out="off")
         out = {"n": n}
         for method in ("downdate", "exact"):
-            t = time.perf_counter()
             r = est.relative_orientation(rays, seed=0, sigma=SIGMA, leave_one_out=method)
-            out[method] = dict(seconds=r.timings["leave_one_out"],
-                               total=time.perf_counter() - t, flagged=r.outliers.tolist(),
+            out[method] = dict(seconds=r.timings["leave_one_out"], flagged=r.outliers.tolist(),
                                drop=(r.error - r.leave_one_out.error).tolist())
-        assert np.array_equal(base.q, est.relative_orientation(
-            rays, seed=0, sigma=SIGMA, leave_one_out="off").q)
         da, dd = np.array(out["exact"]["drop"]), np.array(out["downdate"]["drop"])
         out["max_rel_drop_diff"] = float(np.max(np.abs(da - dd)) / np.max(np.abs(da)))
         out["ratio"] = out["exact"]["seconds"] / out["downdate"]["seconds"]

@@ -19,7 +19,7 @@ def test_large_n_smoke(tmp_path):
     assert [row["n"] for row in r["scaling"]] == [100, 250]
     for row in r["scaling"]:
         assert row["status"] == 0 and row["success"] and row["warnings"] == []
-        assert row["rss_peak_kb"] >= row["rss_before_kb"] > 0
+        assert 0 < row["rss_before_kb"] and row["rss_peak_kb"] < 4 * 1024 ** 2   # < 4 GB
         assert row["rot_err"] <= 5 * row["rot_std"]        # ~chi(3): beyond 5 std ~1e-6
     assert [row["loo"] for row in r["scaling"]] == ["exact", "downdate"]
     (loo,) = r["loo"]

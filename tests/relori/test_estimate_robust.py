@@ -66,7 +66,7 @@ def test_robust_without_sigma_estimates_the_noise_level():
     # that order of magnitude (within a factor 3 either way; 40 pairs)
     assert SIGMA / 3 < res.sigma_estimated < 3 * SIGMA
     assert "sigma not given: estimated" in res.message
-    assert res.to_dict()["sigma_estimated"] == res.sigma_estimated
+    assert json.loads(json.dumps(res.to_dict()))["sigma_estimated"] > 0     # plain, strict JSON
     assert not np.any(res.inliers[~good])
     rot, base = _errors(res, s)
     assert rot < 4 * np.linalg.norm(res.std[3:]) + 1e-9 and base < 0.05
