@@ -752,12 +752,11 @@ def count_distinct_pairs(left, right=None, *, tol: float = DISTINCT_TOL) -> int:
     if first.size >= 64:
         return int(first.size)
     reps = X[np.sort(first)]
-    label = np.arange(len(reps))
     close = np.max(np.abs(reps[:, None, :] - reps[None, :, :]), axis=-1) <= tol
-    for i in range(len(reps)):  # union of near cells (few: at most 63)
-        j = np.flatnonzero(close[i])
-        label[np.isin(label, label[j])] = label[i]
-    return int(np.unique(label).size)
+    if np.count_nonzero(close) == len(reps):   # no two cells near: each is its own pair
+        return int(len(reps))
+    from scipy.sparse.csgraph import connected_components  # noqa: PLC0415
+    return int(connected_components(close, directed=False)[0])   # unions of near cells
 
 
 _DELEGATED = {f.name for f in dataclasses.fields(OrientationResult)} | {"nit", "std"}
