@@ -585,6 +585,23 @@ class _FileSlices:
 
 
 # --------------------------------------------------------------------------- cluster
+def _probe(scheduler, timeout):
+    """ConnectionError unless something accepts TCP connections at a ``tcp://host:port``
+    address within ``timeout``: the Client's own connection timeout is not always kept when
+    nothing listens (seen once as a hang in CI), while a plain socket's is."""
+    if not scheduler.startswith("tcp://"):
+        return
+    host, _, port = scheduler[len("tcp://"):].rpartition(":")
+    try:
+        with socket.create_connection((host.strip("[]") or "127.0.0.1", int(port)), timeout=timeout):
+            pass
+    except ValueError:
+        return                                   # no port given: leave it to dask
+    except OSError as e:
+        raise ConnectionError(f"scheduler: no Dask scheduler answered at {scheduler} within "
+                              f"{timeout:g} s ({type(e).__name__}: {e})") from None
+
+
 def connect(scheduler=None, *, workers=None, timeout: float = 10.0):
     """A ``distributed.Client``: to ``scheduler``, or to a new LocalCluster of ``workers`` processes.
 
@@ -632,6 +649,7 @@ def connect(scheduler=None, *, workers=None, timeout: float = 10.0):
         return distributed.Client(cluster), cluster
     if not isinstance(scheduler, str) or not scheduler:
         raise ValueError(f"scheduler must be an address string such as 'tcp://host:8786', got {scheduler!r}")
+    _probe(scheduler, timeout)
     try:
         client = distributed.Client(scheduler, timeout=timeout)
     except (OSError, TimeoutError) as e:
