@@ -91,6 +91,7 @@ Rev: B.K.P. Horn, "Relative Orientation Revisited" (1990), sections 2.3, 2.4,
 from __future__ import annotations
 
 import dataclasses
+import functools
 import inspect
 import numbers
 import time
@@ -1452,8 +1453,7 @@ def _assess(rays, prob, best, search, used, n_distinct, level):
         notes.append(f"near-critical: {where}")
     kappa = _relative_curvature(rays, best, crit, used)
     if status is None and "near_critical" not in warnings and np.isfinite(kappa) and n_used > 5:
-        from scipy import stats   # imported when needed: scipy.stats costs ~1 s to import
-        if kappa * np.sqrt(stats.f.ppf(0.95, 5, n_used - 5)) > 0.5:   # Bates & Watts (1980)
+        if _curvature_fails(kappa, n_used):
             warnings.append("near_critical")
             notes.append(f"near-critical at the noise level: relative curvature {kappa:.3g} along "
                          f"the flattest direction (critical surface a "
@@ -1470,6 +1470,29 @@ def _assess(rays, prob, best, search, used, n_distinct, level):
         notes.append(f"baseline ill-determined: angular standard deviation "
                      f"{np.degrees(std_b):.3g} deg")
     return status, warnings, notes, rot, crit, kappa
+
+
+@functools.lru_cache(maxsize=4096)
+def _quantile(name, p, *dof):
+    """``scipy.stats.<name>.ppf(p, *dof)`` as a float, remembered (a call costs ~0.1 ms; the
+    degrees of freedom repeat from estimate to estimate)."""
+    from scipy import stats  # noqa: PLC0415 (scipy.stats costs ~1 s to import)
+
+    return float(getattr(stats, name).ppf(p, *dof))
+
+
+def _likelihood_rise(S, m, level=0.95, p=5):
+    """How far above the least squared error ``S`` (``m`` pairs, ``p`` parameters) the
+    ``level`` likelihood confidence region reaches: ``S p / (m - p) F(p, m - p; level)``
+    (Bates & Watts 1988, section 2.3, the variance estimated from the residuals)."""
+    return S * p / (m - p) * _quantile("f", level, p, m - p)
+
+
+def _curvature_fails(kappa, m, p=5):
+    """Bates & Watts (1980), section 2.5: the relative curvature ``kappa`` (``m`` pairs, ``p``
+    parameters) makes the linear approximation fail within the 95 % region,
+    ``kappa sqrt(F(p, m - p; 0.95)) > 1/2``."""
+    return kappa * np.sqrt(_quantile("f", 0.95, p, m - p)) > 0.5
 
 
 def _second_interpretation(best, search, n_used, sigma_given, level=0.95):
@@ -1493,10 +1516,8 @@ def _second_interpretation(best, search, n_used, sigma_given, level=0.95):
     """
     if n_used <= 5 or not np.all(np.isfinite(best.covariance)):
         return None
-    from scipy import stats   # imported when needed: scipy.stats costs ~1 s to import
-    p = 5
-    rise = best.error * p / (n_used - p) * float(stats.f.ppf(level, p, n_used - p))
-    chi = float(stats.chi2.ppf(level, p))
+    rise = _likelihood_rise(best.error, n_used, level)
+    chi = _quantile("chi2", level, 5)
     if sigma_given and best.status != 2:          # 2: exact, the residuals at rounding level
         rise = max(rise, chi)
     Cp = np.linalg.pinv(0.5 * (best.covariance + best.covariance.T), hermitian=True)

@@ -980,10 +980,8 @@ def solve_five_point(left, right=None, *, seed=None, mode: str = "parameter", ce
     >>> bool(min(err) < 1e-8)
     True
     """
-    if isinstance(left, RayPairs) and right is None:
-        _check_rays(left)
-    elif not (isinstance(left, RayPairs) or (type(left) is np.ndarray and left.ndim == 2)):
-        L = _finite_real(left, "left")
+    if not (isinstance(left, RayPairs) or (type(left) is np.ndarray and left.ndim == 2)):
+        L = _finite_real(left, "left")     # a batch is refused here; the rest checks _as_ray_arrays
         if L.ndim != 2:
             raise ValueError(f"left must have shape (5, 3), got {L.shape}; "
                              "use solve_five_point_batch for batches")

@@ -84,7 +84,6 @@ J. R. Statist. Soc. B 42 (1980) 1-25, section 2.5 (the curvature test);
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 import numbers
 import time
@@ -93,7 +92,7 @@ import numpy as np
 
 from relori import quaternion as quat
 from relori import solutions as _sol
-from relori.estimate import count_distinct_pairs
+from relori.estimate import _curvature_fails, _likelihood_rise, _quantile, count_distinct_pairs
 from relori.iterative import _check_sigma as _check_sigma_iterative
 from relori.rays import _validate_K, _validate_pixels, _validate_rays
 
@@ -330,15 +329,6 @@ def _rodrigues(w):
 
 
 # --------------------------------------------------------------------------- costs
-@functools.lru_cache(maxsize=4096)
-def _quantile(name, p, *dof):
-    """``scipy.stats.<name>.ppf(p, *dof)`` as a float, remembered (a call costs ~0.1 ms; the
-    degrees of freedom repeat from estimate to estimate)."""
-    from scipy import stats  # noqa: PLC0415
-
-    return float(getattr(stats, name).ppf(p, *dof))
-
-
 def _rho(z, T):
     """MSAC marginalised over a uniform scale: ``1 - (1 - x)^2``, ``x = min(|z| / T, 1)``."""
     x = np.minimum(np.abs(z) / T, 1.0)
@@ -1157,8 +1147,8 @@ def _mixture_refinement(R, t, z, L, Rr, vl, vr, prod, threshold, s_pair, max_sca
     ``|z| < max_scale T``; ``passes`` times.  With no pair in the band
     (no wrong matches near the constraint) nothing changes.
     """
+    front = ~_behind(R, t, L, Rr, threshold * s_pair)
     for _ in range(passes):
-        front = ~_behind(R, t, L, Rr, threshold * s_pair)
         az = np.abs(z)
         n_band = int(np.count_nonzero(front & (az > 2 * threshold) & (az < 20 * threshold)))
         near = front & (az < max_scale * threshold)
@@ -1179,10 +1169,9 @@ def _mixture_refinement(R, t, z, L, Rr, vl, vr, prod, threshold, s_pair, max_sca
                 break
         R, t, _, _ = _gauss_newton(R, t, L[near], Rr[near], vl[near], vr[near],
                                    lambda zz: _mixture_weights(zz, m_in, s, lam), 10)
-        z1 = _sampson(_essential(R, t)[None], L, Rr, vl, vr, prod)[0]
-        same = np.array_equal(~_behind(R, t, L, Rr, threshold * s_pair) & (np.abs(z1) < max_scale * threshold), near)
-        z = z1
-        if same:
+        z = _sampson(_essential(R, t)[None], L, Rr, vl, vr, prod)[0]
+        front = ~_behind(R, t, L, Rr, threshold * s_pair)
+        if np.array_equal(front & (np.abs(z) < max_scale * threshold), near):
             break
     return R, t, z
 
@@ -1211,14 +1200,13 @@ def _critical_checks(R, t, z, inl, std, cond, pool, L, Rr, vl, vr, prod, thresho
     note = ""
     for attempt in range(2):
         m = int(inl.sum())
-        F = _quantile("f", 0.95, _SAMPLE, m - _SAMPLE)
         S = float(np.sum(z[inl] ** 2))
-        region = S * (1 + _SAMPLE / (m - _SAMPLE) * F)
+        region = S + _likelihood_rise(S, m)
         alt = _second_interpretation(R, t, inl, starts, L, Rr, vl, vr, max_std)
         kappa = direction = ext = None
         if alt is None or alt[2] > region:
             kappa, direction = _relative_curvature(R, t, L[inl], Rr[inl], vl[inl], vr[inl])
-            if kappa * math.sqrt(F) > 0.5:     # the linear approximation fails in the region
+            if _curvature_fails(kappa, m):     # the linear approximation fails in the region
                 ext, valleys = _flat_extent(R, t, L[inl], Rr[inl], vl[inl], vr[inl], direction,
                                             region - S)
                 ext = np.array(ext) / math.sqrt(region - S)   # per standard deviation

@@ -5,9 +5,6 @@
 
 namespace hc {
 
-namespace {
-
-// In-place inverse of a small k x k matrix by Gauss-Jordan with partial pivoting.
 bool invert(cx* A, cx* I, int k) {
     for (int i = 0; i < k * k; ++i) I[i] = cx((i % (k + 1)) == 0 ? 1.0 : 0.0);
     for (int c = 0; c < k; ++c) {
@@ -36,6 +33,8 @@ bool invert(cx* A, cx* I, int k) {
     }
     return true;
 }
+
+namespace {
 
 double frobenius(const cx* A, int n) {
     double s = 0.0;

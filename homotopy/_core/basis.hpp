@@ -11,6 +11,10 @@
 
 namespace hc {
 
+// I = A^-1 for a small k x k matrix (row-major) by Gauss-Jordan with partial pivoting; A is
+// overwritten.  Returns false when a pivot is zero or not finite (I is then unspecified).
+bool invert(cx* A, cx* I, int k);
+
 // V: k vectors of length m (row-major k x m); B0: reference, m x k row-major with
 // orthonormal columns.  out: m x k row-major, orthonormal columns spanning span(V),
 // rotated onto B0.  work needs 4 * m * k + 6 * k * k entries.  Returns false if the

@@ -45,6 +45,7 @@
 #include <limits>
 #include <vector>
 
+#include "basis.hpp"
 #include "evaluate.hpp"
 #include "interval.hpp"
 #include "parallel.hpp"
@@ -62,7 +63,6 @@ struct Work {
     std::vector<cx> mv, H, J, Y, LU, cen, rcen;
     std::vector<ci> mvI, xI, GI, JI, d, M, D, K;
     const cx* c = nullptr;   // term coefficients (points), program order
-    std::vector<int> piv;
     Work(const Program& P, const cx* coefficients) : n(P.n), m(P.m), c(coefficients) {
         const size_t nn = static_cast<size_t>(n) * n;
         mv.resize(P.n_basis);
@@ -80,46 +80,13 @@ struct Work {
         M.resize(nn);
         D.resize(n);
         K.resize(n);
-        piv.resize(n);
     }
 };
 
-// Y = J^-1 by LU with partial pivoting in double (only an aid: the test is rigorous for any Y).
-bool invert(int n, const cx* J, cx* LU, cx* Y, int* piv) {
-    std::copy(J, J + n * n, LU);
-    for (int k = 0; k < n; ++k) {
-        int p = k;
-        double best = norm2(LU[k * n + k]);
-        for (int i = k + 1; i < n; ++i)
-            if (norm2(LU[i * n + k]) > best) best = norm2(LU[i * n + k]), p = i;
-        if (!(best > 0.0) || !std::isfinite(best)) return false;
-        piv[k] = p;
-        if (p != k)
-            for (int j = 0; j < n; ++j) std::swap(LU[k * n + j], LU[p * n + j]);
-        cx inv = inverse(LU[k * n + k]);
-        for (int i = k + 1; i < n; ++i) {
-            cx f = LU[i * n + k] * inv;
-            LU[i * n + k] = f;
-            for (int j = k + 1; j < n; ++j) LU[i * n + j] -= f * LU[k * n + j];
-        }
-    }
-    // solve LU Y = P I column by column
-    for (int col = 0; col < n; ++col) {
-        cx* y = Y;   // column col of Y, stride n
-        for (int i = 0; i < n; ++i) y[i * n + col] = cx(i == col ? 1.0 : 0.0);
-        for (int k = 0; k < n; ++k)
-            if (piv[k] != k) std::swap(y[k * n + col], y[piv[k] * n + col]);
-        for (int i = 0; i < n; ++i) {
-            cx s = y[i * n + col];
-            for (int k = 0; k < i; ++k) s -= LU[i * n + k] * y[k * n + col];
-            y[i * n + col] = s;
-        }
-        for (int i = n - 1; i >= 0; --i) {
-            cx s = y[i * n + col];
-            for (int k = i + 1; k < n; ++k) s -= LU[i * n + k] * y[k * n + col];
-            y[i * n + col] = s * inverse(LU[i * n + i]);
-        }
-    }
+// Y = J^-1 in double (hc::invert on a copy; only an aid: the test is rigorous for any Y).
+bool inverse_of(int n, const cx* J, cx* scratch, cx* Y) {
+    std::copy(J, J + n * n, scratch);
+    if (!invert(scratch, Y, n)) return false;
     for (int i = 0; i < n * n; ++i)
         if (!is_finite(Y[i])) return false;
     return true;
@@ -245,7 +212,7 @@ void certify_point(const Program& P, const cx* A, const cx* x, bool real_system,
     for (int j = 0; j < n; ++j) finite = finite && is_finite(x[j]);
     if (!finite || !sound) return;
     eval_double(P, w.c, A, x, w);
-    if (!invert(n, w.J.data(), w.LU.data(), w.Y.data(), w.piv.data())) return;
+    if (!inverse_of(n, w.J.data(), w.LU.data(), w.Y.data())) return;
     for (int i = 0; i < n; ++i) {              // one Newton step: the centre of the box
         cx s;
         for (int k = 0; k < n; ++k) s = fma(w.Y[static_cast<size_t>(i) * n + k], w.H[k], s);

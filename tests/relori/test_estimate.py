@@ -109,11 +109,14 @@ def test_positive_global_minimum_where_random_starts_get_stuck(scene_seed):
         assert res.error == pytest.approx(best.error, rel=1e-6), kind
         if not res.success:
             # 8 pairs: another positive minimum may fit within the noise (a second
-            # interpretation, status -8); the global minimum is still the one kept
+            # interpretation, status -8); the global minimum is still the one kept.  The
+            # region of the rule (sigma given): S' - S <= max(S p / (m - p) F, chi2(p))
             from scipy import stats
             assert res.status == est.TWO_INTERPRETATIONS, (kind, res.message)
             others = [m.error for m in res.search.minima if m is not res.best and m.mostly_positive]
-            assert min(others) - res.best.error <= stats.chi2.ppf(0.95, 5)
+            m, p = len(s.rays), 5
+            rise = max(res.best.error * p / (m - p) * stats.f.ppf(0.95, p, m - p), stats.chi2.ppf(0.95, p))
+            assert min(others) - res.best.error <= rise
         assert it.same_solution(res.q, res.d, best.q, best.d, atol=1e-5)
         assert res.search.n_positive_minima >= 1
 
