@@ -163,7 +163,8 @@ CLUSTER_SEEDS = 16
 def cluster_pair(seed: int, n: int) -> list:
     """``CLUSTER_SYSTEM`` (a double root 1e-3 from a simple one) solved with ``n`` seeds: per seed
     the roots and multiplicities reported, endpoints reported as roots within ``1e-6`` of none of
-    ``CLUSTER_ROOTS`` (false: the mean 1.000333 of the cluster is one), paths without a root, time.
+    ``CLUSTER_ROOTS`` (false: the mean 1.000333 of the cluster is one), paths without a root, time;
+    what the result reports (``distinct_solutions``, ``multiplicities``), not its endpoints.
 
     Loops of the Cauchy endgame that enclose the three branches near 1 agree on their mean, a
     point of tiny residual (issue 12, part 2); the principal part of their samples tells it from a
@@ -177,12 +178,12 @@ def cluster_pair(seed: int, n: int) -> list:
         t = time.perf_counter()
         res = solve(system, seed=s)
         elapsed = time.perf_counter() - t
-        ends = [(complex(p.solution[0]), p.status) for p in res.paths
-                if p.status in (PathStatus.SUCCESS, PathStatus.SINGULAR)]
-        false = sum(1 for z, _ in ends if np.min(np.abs(z - truth)) > 1e-6)
-        found = {r: sum(1 for z, _ in ends if abs(z - r) <= 1e-6) for r, _ in CLUSTER_ROOTS}
+        roots, mult = res.distinct_solutions()[:, 0], res.multiplicities()   # clusters merged
+        near = np.abs(roots[:, None] - truth[None, :]) <= 1e-6
+        false = int(mult[~near.any(axis=1)].sum())       # paths at a reported root that is none
+        found = {r: int(mult[near[:, j]].sum()) for j, (r, _) in enumerate(CLUSTER_ROOTS)}
         right = false == 0 and all(found[r] == m for r, m in CLUSTER_ROOTS)
-        out.append(dict(seed=s, time=elapsed, false=false, found=found, failed=res.n_paths - len(ends),
+        out.append(dict(seed=s, time=elapsed, false=false, found=found, failed=res.n_paths - int(mult.sum()),
                         right=right, windings=sorted(p.winding_number for p in res.paths
                                                      if p.status == PathStatus.SINGULAR)))
     return out

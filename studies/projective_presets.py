@@ -45,6 +45,7 @@ import homotopy
 from homotopy import CONSERVATIVE, DEFAULT, FAST, SolverOptions, TrackerOptions
 from homotopy.solve import first_pass_tracker, system_bounds
 
+from .tracker_tuning import match
 from ._common import (Progress, child_seed, fraction_cell, int_seed, machine_description, make_parser,
                       markdown_table, median_ci, new_figure, save_figure, write_report)
 
@@ -95,42 +96,6 @@ def random_multihomogeneous(rng, dims, degrees, real):
     return homotopy.PolynomialSystem(exps, coefs, groups=groups)
 
 
-def _canonical(X, groups):
-    """Points of a product of projective spaces as comparable rows (unit norm, phase of the
-    largest entry real positive, per group)."""
-    Z = np.array(X, dtype=np.complex128)
-    for g in groups:
-        v = Z[:, list(g)]
-        piv = np.take_along_axis(v, np.argmax(np.abs(v), axis=1)[:, None], axis=1)
-        v = v * (np.abs(piv) / piv)
-        Z[:, list(g)] = v / np.linalg.norm(v, axis=1, keepdims=True)
-    return Z
-
-
-def _lacking(ref, got, groups, tol=1e-6) -> int:
-    """Reference roots with no solution within ``tol`` among ``got``."""
-    if len(ref) == 0:
-        return 0
-    if len(got) == 0:
-        return len(ref)
-    A, B = _canonical(ref, groups), _canonical(got, groups)
-    D = np.linalg.norm(A[:, None, :] - B[None, :, :], axis=-1)
-    return int((D.min(axis=1) > tol).sum())
-
-
-def _distinct(X, groups, tol=1e-6) -> int:
-    if len(X) == 0:
-        return 0
-    Z = _canonical(X, groups)
-    D = np.linalg.norm(Z[:, None, :] - Z[None, :, :], axis=-1)
-    seen, count = np.zeros(len(Z), dtype=bool), 0
-    for i in range(len(Z)):
-        if not seen[i]:
-            count += 1
-            seen |= D[i] < tol
-    return count
-
-
 def run_family(key, n, seed, progress=None):
     """Every candidate and the reference on ``n`` systems of a family: per-candidate arrays."""
     _, dims, degrees, real = FAMILIES[key]
@@ -156,8 +121,9 @@ def run_family(key, n, seed, progress=None):
             q["time"].append(dt)
             q["steps"].append(r.n_steps / r.n_paths)
             sols = r.solutions()
-            q["incomplete"] += not (r.n_success == bezout and _distinct(sols, groups) == bezout)
-            q["lacking"] += _lacking(ref, sols, groups)
+            found, distinct, _ = match(ref, sols, groups)   # projective distances, MATCH_TOL
+            q["incomplete"] += not (r.n_success == bezout and distinct == bezout)
+            q["lacking"] += len(ref) - found
             q["jumps"] += r.jumps_detected
             q["unrepaired"] += r.jumps_detected - r.jumps_repaired
         if progress is not None:

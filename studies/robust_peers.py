@@ -127,6 +127,20 @@ def summarise(rows):
             "bad": bad, "gross": gross, "med_time": float(np.median(tm)), "count": len(rows)}
 
 
+def paired(a, b):
+    """Per error (rotation, translation), scene by scene: the scenes where ``a``'s error is below
+    ``b``'s, the ties, and the two-sided sign-test p-value of "neither is better" (ties dropped;
+    the medians of two methods on the same scenes can differ by chance)."""
+    from scipy.stats import binomtest  # noqa: PLC0415
+    out = {}
+    for j, key in ((0, "rot"), (1, "t")):
+        x, y = np.array([r[j] for r in a]), np.array([r[j] for r in b])
+        wins, ties = int(np.sum(x < y)), int(np.sum(x == y))
+        m = len(x) - ties
+        out[key] = (wins, ties, m, float(binomtest(wins, m, 0.5).pvalue) if m else 1.0)
+    return out
+
+
 def main(argv=None) -> dict:
     p = make_parser(NAME, __doc__.splitlines()[0], n_default=50, n_help="scenes per cell")
     p.add_argument("--sizes", default="20,50,200,500", help="numbers of correspondences")
@@ -155,6 +169,7 @@ def main(argv=None) -> dict:
 
     cells = {}
     flags = {}
+    pairs = {}                    # relori against PoseLib scene by scene (paired)
     prog = Progress(NAME, len(sizes) * len(ratios) * args.n, enabled=not args.quiet)
     for ci, ratio in enumerate(ratios):
         for si, n in enumerate(sizes):
@@ -179,18 +194,20 @@ def main(argv=None) -> dict:
                     rows["opencv"].append(errors(R, t, s) + (dt,))
                 prog.update()
             cells[(ratio, n)] = {m: summarise(rows[m]) for m in methods}
+            if "poselib" in avail:
+                pairs[(ratio, n)] = paired(rows["relori"], rows["poselib"])
             flags[(ratio, n)] = fl
     prog.close()
 
     # the comparison is written before the ablation runs (a long run keeps its main result)
-    summary = _report(args, argv, machine, sizes, ratios, methods, cells, flags, None, None,
+    summary = _report(args, argv, machine, sizes, ratios, methods, cells, pairs, flags, None, None,
                       time.perf_counter() - t_start)
     ablation = _ablation(args) if args.ablation_n > 0 else None
     if ablation:
-        summary = _report(args, argv, machine, sizes, ratios, methods, cells, flags, ablation,
+        summary = _report(args, argv, machine, sizes, ratios, methods, cells, pairs, flags, ablation,
                           None, time.perf_counter() - t_start)
     if args.budget_n > 0:
-        summary = _report(args, argv, machine, sizes, ratios, methods, cells, flags, ablation,
+        summary = _report(args, argv, machine, sizes, ratios, methods, cells, pairs, flags, ablation,
                           _budget(args, avail), time.perf_counter() - t_start)
     return summary
 
@@ -259,7 +276,7 @@ def _f(x, d=2):
     return f"{x:.{d}f}"
 
 
-def _report(args, argv, machine, sizes, ratios, methods, cells, flags, ablation, budget, elapsed):
+def _report(args, argv, machine, sizes, ratios, methods, cells, pairs, flags, ablation, budget, elapsed):
     rows = []
     for ratio in ratios:
         for n in sizes:
@@ -295,18 +312,25 @@ def _report(args, argv, machine, sizes, ratios, methods, cells, flags, ablation,
                                   f"{_f(a['med_rot'], 3)} / {_f(b['med_rot'], 3)}",
                                   f"{_f(a['med_t'], 3)} / {_f(b['med_t'], 3)}",
                                   f"{a['gross']} / {b['gross']}", f"{ratio_t:.2f}x",
+                                  *(f"{w}/{m} (p {pv:.2g})" for w, _, m, pv in
+                                    (pairs[(ratio, n)][k] for k in ("rot", "t"))),
                                   "met" if met else "NOT met (" + ", ".join(
                                       x for x, ok in (("errors", ok_err), ("gross", ok_gross),
                                                       ("time", ok_time)) if not ok) + ")"])
         goal = markdown_table(["outliers", "n", "median rot relori / PoseLib", "median t relori / PoseLib",
-                               "gross relori / PoseLib", "time relori / PoseLib", "verdict (goal)"],
-                              goal_rows)
+                               "gross relori / PoseLib", "time relori / PoseLib",
+                               "relori's rot below PoseLib's (scenes; sign test)", "same, t",
+                               "verdict (goal)"], goal_rows)
     else:
         goal = "PoseLib not installed: the goal cannot be checked."
         met_all = False
     sections = [
         "## Goal (cells with n >= 50): relori's median errors and gross count no worse than "
-        "PoseLib's, median time within 3x\n\n" + goal,
+        "PoseLib's, median time within 3x\n\n" + goal + "\n\nThe verdict is the goal's rule on the "
+        "medians. The two paired columns count, on the same scenes, those where relori's error is "
+        "below PoseLib's (ties dropped), with the two-sided sign-test p-value of no difference: a "
+        "median a little above PoseLib's with p well above 0.05 is within what chance gives on "
+        f"{args.n} scenes, and the verdict still says not met.",
         f"## Every cell ({args.n} scenes each)\n\nbad: rotation > 1 deg or translation > 5 deg; "
         "gross: rotation > 5 deg or translation > 20 deg; a method without a pose counts 180 deg. "
         "'flagged': relori returned success=False (status 1: confidence not reached; 2: pure "
@@ -362,6 +386,7 @@ def _report(args, argv, machine, sizes, ratios, methods, cells, flags, ablation,
                  argv, args, sections, figure=fig, machine=machine, elapsed=elapsed)
     return {"cells": {f"{r}/{n}": v for (r, n), v in cells.items()},
             "flags": {f"{r}/{n}": v for (r, n), v in flags.items()},
+            "paired": {f"{r}/{n}": v for (r, n), v in pairs.items()},
             "verdicts": {f"{r}/{n}": v for (r, n), v in verdicts.items()},
             "goal_met": bool(met_all), "methods": methods,
             "ablation": None if ablation is None else {f"{r}/{k}": v for (r, k), v in ablation.items()},

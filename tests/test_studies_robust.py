@@ -22,6 +22,18 @@ def test_robust_peers_smoke(tmp_path):
         assert cell["relori"]["med_rot"] < 2.0 and cell["relori"]["med_t"] < 10.0
     if "poselib" in r["methods"]:
         assert set(r["verdicts"]) == {"0.0/50", "0.3/50"}
+        for key in ("0.0/50", "0.3/50"):
+            for wins, ties, m, p in r["paired"][key].values():
+                assert 0 <= wins <= m and m + ties == 2 and 0 < p <= 1
+
+
+def test_paired_counts_wins_and_drops_ties():
+    a = [(0.1 * k, 1.0, 0.0) for k in range(10)]          # rotation below b's on 9 scenes
+    b = [(0.1 * k + (k > 0), 1.0, 0.0) for k in range(10)]
+    out = robust_peers.paired(a, b)
+    assert out["rot"][:3] == (9, 1, 9)
+    assert abs(out["rot"][3] - 2 / 2 ** 9) < 1e-12        # two-sided sign test, all 9 wins
+    assert out["t"] == (0, 10, 0, 1.0)                      # all ties: no evidence either way
 
 
 def test_scene_generator_is_seeded():
