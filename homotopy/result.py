@@ -18,7 +18,7 @@ from enum import Enum
 
 import numpy as np
 
-from .jumps import duplicate_clusters
+from .jumps import duplicate_clusters, duplicate_tolerance
 
 __all__ = ["PathStatus", "PathResult", "SolveResult"]
 
@@ -120,11 +120,16 @@ class SolveResult:
     working_groups : tuple of tuple of int
         The groups of the working coordinates ``x`` (for projective distances).
     cluster_tol : float
-        Projective distance below which two finite endpoints are one solution
-        (:meth:`solution_labels`). Default 1e-6: a singular endpoint is an
-        endgame limit, known to about the endgame's tolerance (1e-9) times
-        the conditioning of the cycle, and distinct non-singular roots closer
-        than this are re-tracked as suspected path jumps.
+        Projective distance below which a singular endpoint and another finite
+        endpoint are one solution (:meth:`solution_labels`). Default 1e-6: a
+        singular endpoint is an endgame limit, known to about the endgame's
+        tolerance (1e-9) times the conditioning of the cycle.
+    duplicate_tol : float
+        The solve's ``SolverOptions.duplicate_tol``: two non-singular endpoints
+        are one solution only within ``duplicate_tolerance(condition,
+        duplicate_tol)`` (:func:`homotopy.jumps.duplicate_tolerance`), the
+        rule by which the solve looked for path jumps; farther apart, each is
+        its own root, however close (``x^2 - 1e-14`` has two).
     expected : int or None
         The number of finite isolated solutions (with multiplicity) the user
         said to expect.
@@ -153,6 +158,7 @@ class SolveResult:
     working_groups: tuple = ()
     cluster_tol: float = 1e-6
     expected: int = None
+    duplicate_tol: float = 1e-8
 
     # ---------------------------------------------------------------- counts
     def _count(self, s: PathStatus) -> int:
@@ -201,17 +207,21 @@ class SolveResult:
         """Which distinct solution each path ended at: an int per path, -1 for paths that did not
         end at an isolated finite root.
 
-        Endpoints closer than ``cluster_tol`` (projective distance in the
-        working coordinates, the largest over the groups) are one solution,
-        and so is every chain of such endpoints.  Labels count from 0 in the
-        order of each solution's first path.
+        Two endpoints are one solution when their projective distance in the
+        working coordinates (the largest over the groups) is below the larger
+        of their tolerances: ``cluster_tol`` for a singular endpoint, and for a
+        non-singular one the duplicate tolerance of the solve's jump test
+        (``duplicate_tol``, widened by the condition number); every chain of
+        such endpoints is one solution.  Labels count from 0 in the order of
+        each solution's first path.
         """
         mask = self.is_finite_root
         labels = np.full(self.n_paths, -1, dtype=np.int64)
         if not mask.any():
             return labels
         groups = self.working_groups or (tuple(range(self.x.shape[-1])),)
-        near = duplicate_clusters(self.x[None], mask[None], groups, self.cluster_tol)[0]
+        tol = np.where(self.is_success, duplicate_tolerance(self.condition, self.duplicate_tol), self.cluster_tol)
+        near = duplicate_clusters(self.x[None], mask[None], groups, tol[None])[0]
         root = np.where(near >= 0, near, np.arange(self.n_paths))
         while True:                              # chains of coinciding endpoints: one solution
             nxt = root[root]

@@ -1060,7 +1060,8 @@ def _mark_positive_dimensional(out, chart):
         out["status"][pos] = _POSITIVE_DIMENSIONAL
 
 
-def _result_from(out, i, ws, bounds, kind, seed, timings, certification=None, expected=None, original=None):
+def _result_from(out, i, ws, bounds, kind, seed, timings, certification=None, expected=None, original=None,
+                 duplicate_tol=SolverOptions.duplicate_tol):
     x = out["x"][i]
     if original is not None:            # ws.to_original of every instance at once (elementwise)
         sols = original[i].copy()
@@ -1078,7 +1079,7 @@ def _result_from(out, i, ws, bounds, kind, seed, timings, certification=None, ex
                        certification=certification, timings=timings,
                        projective_groups=proj, n_steps=int(out["work"][i]),
                        working_groups=tuple(tuple(g) for g in ws.groups) if ws is not None else (),
-                       expected=None if expected is None else int(expected))
+                       expected=None if expected is None else int(expected), duplicate_tol=float(duplicate_tol))
 
 
 def system_bounds(system) -> dict:
@@ -1292,7 +1293,8 @@ def solve(system, *, start_system: str = "multihomogeneous", seed=None,
     timings = {"setup": t_setup - t_start, "track": t_track - t_setup,
                "total": time.perf_counter() - t_start}
     seed_rec = seed if not isinstance(seed, np.random.Generator) else None
-    return _result_from(out, 0, ws, bounds, start_system, seed_rec, timings, cert, expected)
+    return _result_from(out, 0, ws, bounds, start_system, seed_rec, timings, cert, expected,
+                        duplicate_tol=options.duplicate_tol)
 
 
 def parameter_homotopy(system, start_parameters, start_solutions, target_parameters, *,
@@ -1347,6 +1349,6 @@ def parameter_homotopy(system, start_parameters, start_solutions, target_paramet
     bounds = system_bounds(system)
     seed_rec = seed if not isinstance(seed, np.random.Generator) else None
     original = ws.to_original(out["x"])
-    res = [_result_from(out, i, ws, bounds, "parameter", seed_rec, timings, expected=expected, original=original)
-           for i in range(len(p1))]
+    res = [_result_from(out, i, ws, bounds, "parameter", seed_rec, timings, expected=expected, original=original,
+                        duplicate_tol=options.duplicate_tol) for i in range(len(p1))]
     return res[0] if single else res

@@ -94,3 +94,15 @@ def test_a_genuine_triple_root_keeps_its_verdict():
     o = np.argsort(roots.real)
     assert mult[o].tolist() == [1, 3]
     assert abs(roots[o][1] - 1.0) <= EPS ** (1 / 3) * 64
+
+
+def test_close_simple_roots_are_two_solutions():
+    """x^2 - e^2 with e = 1e-7: two non-singular roots 2e-7 apart (closer than the 1e-6 by which
+    singular endpoints are merged) are two solutions of multiplicity 1, as solutions() lists them."""
+    e = 1e-7
+    r = solve(parse_system(f"x^2 - {e * e!r}", "x"), seed=0)
+    assert r.n_success == 2
+    roots = np.sort(r.distinct_solutions()[:, 0].real)
+    assert np.allclose(roots, [-e, e], rtol=1e-6, atol=0)
+    assert list(r.multiplicities()) == [1, 1]
+    assert len(r.distinct_solutions(only_nonsingular=True)) == len(r.solutions()) == 2
