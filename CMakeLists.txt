@@ -36,6 +36,7 @@ set(HC_SOURCES
   homotopy/_core/fivepoint.cpp
   homotopy/_core/module.cpp
   homotopy/_core/program.cpp
+  homotopy/_core/start.cpp
   homotopy/_core/track.cpp)
 
 # hc_module(name isa [flags...]): the extension from the same sources for one instruction set.

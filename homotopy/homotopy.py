@@ -765,32 +765,18 @@ class StraightLineHomotopy:
         self._scale_and_set(structure, target.term_equation, cF, cG, gamma, patches)
 
     @classmethod
-    def _from_coefficients(cls, structure: HomotopyStructure, target_equation, target_coefficients,
-                           start_coefficients, gamma, patches) -> "StraightLineHomotopy":
-        """The constructor's homotopy from the cached ``structure`` of ``(target, start)``
-        (internal: the target's term equations and coefficient rows, checked by the caller)."""
+    def _from_arrays(cls, structure: HomotopyStructure, a, b, delta, gamma, patches, equation_scale):
+        """The homotopy with these merged arrays, as :meth:`_set` would hold them (internal: for
+        C-contiguous complex ``a``, ``b``, ``delta`` (N or 1, U), ``gamma`` (N,), ``patches``
+        (N, groups, n) or None and ``equation_scale`` (N, m) or None, made consistent by the
+        caller, e.g. by the compiled linear-product set-up)."""
         h = object.__new__(cls)
-        cF, cG = target_coefficients, start_coefficients
-        if not (cF.ndim == 1 and cG.ndim == 1 and structure.target_unique and structure.start_unique
-                and np.ndim(gamma) == 0 and patches is not None):
-            h._scale_and_set(structure, target_equation, np.atleast_2d(cF), np.atleast_2d(cG), gamma, patches)
-            return h
-        # one instance: _scale_and_set and _set's arithmetic, operation for operation
-        sF = np.sqrt(np.maximum(np.bincount(target_equation, weights=(np.abs(cF) ** 2),
-                                            minlength=structure.n_equations), 1e-300))
-        U = structure.n_terms
-        a = np.zeros((1, U), dtype=np.complex128)
-        a[0, structure.target_index] = cF / sF[target_equation]
-        b = np.zeros((1, U), dtype=np.complex128)
-        b[0, structure.start_index] = cG
         h.structure, h.program = structure, structure.program
         h.n, h.n_equations = structure.n, structure.n_equations
-        h.a, h.b = a, b
-        h.gamma = np.full(1, gamma, dtype=np.complex128)
-        h.delta = complex(gamma) * b - a
-        h.patches = np.ascontiguousarray(patches, dtype=np.complex128)[None]
-        h._equation_scale = sF[None]
-        h.n_instances = 1
+        h.a, h.b, h.delta, h.gamma = a, b, delta, gamma
+        h.patches = patches
+        h._equation_scale = equation_scale
+        h.n_instances = len(gamma)
         return h
 
     def _scale_and_set(self, structure, target_equation, cF, cG, gamma, patches):
@@ -827,16 +813,7 @@ class StraightLineHomotopy:
     def _parameter(cls, structure: HomotopyStructure, a, b) -> "StraightLineHomotopy":
         """``(1 - t) F(a) + t F(b)`` without the gamma trick (b complex generic): internal, for
         C-contiguous complex ``a`` (N, U) and ``b`` (1, U)."""
-        h = object.__new__(cls)
-        h.structure, h.program = structure, structure.program
-        h.n, h.n_equations = structure.n, structure.n_equations
-        h.a, h.b = a, b
-        h.n_instances = N = len(a)
-        h.gamma = np.ones(N, dtype=np.complex128)
-        h.delta = b - a
-        h.patches = None
-        h._equation_scale = None
-        return h
+        return cls._from_arrays(structure, a, b, b - a, np.ones(len(a), dtype=np.complex128), None, None)
 
     def _set(self, structure, a, b, gamma, patches, equation_scale):
         self.structure = structure

@@ -1261,12 +1261,11 @@ def solve(system, *, start_system: str = "multihomogeneous", seed=None,
         gamma = random_gamma(rng)
         h = StraightLineHomotopy(ws.system, st.system, ws.system.coefficients(),
                                  st.system.term_coefficients, gamma, A)
-    else:       # the same numbers as the four steps above with a linear-product start
+        if not np.isfinite(X0).all():          # (roots of unity: never)
+            raise RuntimeError("internal error: start roots are not finite")
+    else:       # the same numbers as the four steps above with a linear-product start (which
+        # checks that its roots are finite)
         h, X0, A, gamma = linear_product_homotopy(ws, rng)
-    # the start roots solve their linear systems exactly up to rounding (the start systems'
-    # tests check their residuals); a singular linear solve would show as non-finite roots
-    if not np.isfinite(X0).all():
-        raise RuntimeError("internal error: start roots are not finite")
     t_setup = time.perf_counter()
     out = solve_homotopy(h, X0[None], options=options, rng=rng, infinity=ws.infinity, client=client,
                          chart=ws, expected=expected, deadline=deadline)

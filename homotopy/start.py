@@ -376,34 +376,17 @@ def total_degree_homotopy(system: PolynomialSystem, rng):
     return ws, h, st.roots(A)[None]
 
 
-try:        # numpy.linalg.solve's own kernel, without its wrapper's set-up (a singular matrix
-    # gives non-finite roots, which the caller checks, instead of LinAlgError)
-    from numpy.linalg._umath_linalg import solve as _gufunc_solve
-
-    def _solve(a, b):
-        with np.errstate(invalid="ignore", divide="ignore", over="ignore", under="ignore"):
-            return _gufunc_solve(a, b, signature="DD->D")
-except ImportError:                                     # pragma: no cover (another numpy)
-    _solve = np.linalg.solve
-
-
 @dataclass(frozen=True)
 class _LinearProductSetup:
     """Everything of :func:`linear_product_homotopy` that depends on the working system's
-    structure alone (cached per structure): where each random number goes, the merged homotopy
-    structure, the gathers of the roots' linear systems."""
+    structure alone (cached per structure): the merged homotopy structure and the compiled
+    arithmetic (:func:`~homotopy.tracker.compile_linear_product_start`) that knows where each
+    random number goes, which of them make each coefficient and each root's linear system."""
 
-    plan: _LinearProductPlan
     structure: object          # HomotopyStructure of the working system from the start system
     n_draws: int               # standard normals drawn per solve (forms, then patches)
-    interleave: np.ndarray     # indices into the draws: real, imaginary part of [forms..., patch rows...]
-    patch_flat: np.ndarray     # the patch rows' entries in the flat (n_groups x n) patch matrix
-    n_forms: int               # entries of the forms (the first n_forms complex numbers)
-    patch_at: tuple            # per group, the slice of its patch row among the complex numbers
-    combo: np.ndarray          # (C, d_max) indices into [forms..., 1.0] of each expanded product
-    combo_unique: bool         # every term is one product (a permutation): no summation
-    solves: tuple              # per group size: (gather (G', R, m, m) into [forms, patches], rhs, columns)
-    n_roots: int
+    kernel: object             # the compiled LinearProductStart (homotopy/_core/start.cpp)
+    layout: tuple              # where it writes A, X0, a, b, delta, gamma, the equation scale (kernel.layout)
 
 
 _SETUPS: dict = {}
@@ -417,57 +400,53 @@ def _linear_product_setup(ws) -> _LinearProductSetup:
     if hit is not None and hit[0] is wplan:
         return hit[1]
     from .homotopy import homotopy_structure
+    from .tracker import compile_linear_product_start
     degrees = tuple(map(tuple, np.asarray(ws.degrees, dtype=np.int64).tolist()))
     groups = tuple(tuple(int(i) for i in g) for g in ws.groups)
     n = ws.n
     plan = _linear_product_plan(degrees, groups, n)
     sizes = [plan.n_factors[g] * len(idx) for g, idx in enumerate(groups)]
     # the draws, in the order of linear_product_start_system then random_patches: per group the
-    # real then the imaginary parts of its forms (row-major), then per group those of its patch row
+    # real then the imaginary parts of its forms (row-major), then per group those of its patch
+    # row; the complex values are [forms..., patch rows...] and value V (one past them) is 1
     re, im, o = [], [], 0
     for k in sizes + [len(idx) for idx in groups]:
         re.append(np.arange(o, o + k))
         im.append(np.arange(o + k, o + 2 * k))
         o += 2 * k
     n_forms = sum(sizes)
-    starts = np.concatenate([[0], np.cumsum([len(idx) for idx in groups])]) + n_forms
-    patch_at = tuple(slice(int(starts[g]), int(starts[g + 1])) for g in range(len(groups)))
+    group_start = np.concatenate([[0], np.cumsum([len(idx) for idx in groups])])
     # the flat factor table of linear_product_start_system as positions among the forms
     pos = np.full(plan.n_rows * n, -1, dtype=np.int64)
     f0 = np.concatenate([[0], np.cumsum(sizes)])
     for g in range(len(groups)):
         pos[plan.factor_flat[g]] = np.arange(f0[g], f0[g + 1])
-    pos[(plan.n_rows - 1) * n:] = o // 2                      # the padding row of ones (last value)
+    pos[(plan.n_rows - 1) * n:] = o // 2                      # the padding row of ones (value V)
     combo = pos[plan.combo_flat]
     if (combo < 0).any():
         raise RuntimeError("internal error: a product takes an entry outside its factor")
-    unique = len(plan.combo_term) == plan.n_terms and \
-        bool((np.sort(plan.combo_term) == np.arange(plan.n_terms)).all())
     start = PolynomialSystem._from_terms(plan.exponents, plan.term_eq, np.ones(plan.n_terms, dtype=np.complex128),
                                          len(degrees), plan.vgroups)
     structure = homotopy_structure(ws.system, start)
     selection = _root_selection(degrees, groups)
-    solves, R = [], 0
-    if selection is not None:
-        R = len(selection[0])
-        for size in sorted({len(idx) for idx in groups}):
-            gs = [g for g, idx in enumerate(groups) if len(idx) == size]
-            gather = np.empty((len(gs), R, size, size), dtype=np.int64)
-            for j, g in enumerate(gs):
-                # row-major forms of group g: factor i, coordinate c at f0[g] + i * size + c
-                gather[j, :, :size - 1, :] = f0[g] + selection[g][:, :, None] * size + np.arange(size)
-                gather[j, :, size - 1, :] = np.arange(patch_at[g].start, patch_at[g].stop)
-            rhs = np.zeros((len(gs), R, size, 1), dtype=np.complex128)
-            rhs[..., size - 1, 0] = 1.0
-            rhs.flags.writeable = False
-            cols = np.concatenate([np.array(groups[g], dtype=np.int64) for g in gs])
-            solves.append((gather, rhs, cols))
-    interleave = np.empty(o, dtype=np.int64)
-    interleave[0::2], interleave[1::2] = np.concatenate(re), np.concatenate(im)
-    patch_flat = np.concatenate([g * n + np.array(idx, dtype=np.int64) for g, idx in enumerate(groups)])
-    s = _LinearProductSetup(plan=plan, structure=structure, n_draws=o, interleave=interleave,
-                            patch_flat=patch_flat, n_forms=n_forms, patch_at=patch_at, combo=combo,
-                            combo_unique=unique, solves=tuple(solves), n_roots=R)
+    R = 0 if selection is None else len(selection[0])
+    gathers = [np.zeros(0, dtype=np.int64)]
+    for g, idx in enumerate(groups):         # per group and root: the chosen forms, then the patch row
+        if R == 0:
+            break
+        size = len(idx)
+        gather = np.empty((R, size, size), dtype=np.int64)
+        # row-major forms of group g: factor i, coordinate c at f0[g] + i * size + c
+        gather[:, :size - 1, :] = f0[g] + selection[g][:, :, None] * size + np.arange(size)
+        gather[:, size - 1, :] = n_forms + group_start[g] + np.arange(size)
+        gathers.append(gather.ravel())
+    draw = np.empty(o, dtype=np.int64)
+    draw[0::2], draw[1::2] = np.concatenate(re), np.concatenate(im)
+    kernel = compile_linear_product_start(
+        n, len(degrees), o, n_forms, draw, np.concatenate([np.array(idx, dtype=np.int64) for idx in groups]),
+        group_start, combo, plan.combo_term, plan.term_eq, np.concatenate(gathers), R, structure.target_index,
+        ws.system.term_equation, structure.start_index, structure.n_terms)
+    s = _LinearProductSetup(structure=structure, n_draws=o, kernel=kernel, layout=tuple(kernel.layout))
     if wplan is not None:
         if len(_SETUPS) > 128:
             _SETUPS.clear()
@@ -479,13 +458,18 @@ def linear_product_homotopy(ws, rng):
     """A random linear-product start system for a working system, random patches, gamma and the
     gamma-trick homotopy between them, with the start roots.
 
-    The same numbers, bit for bit, as ``linear_product_start_system(ws.degrees, ws.groups, ws.n,
+    The same numbers, to rounding, as ``linear_product_start_system(ws.degrees, ws.groups, ws.n,
     rng)``, then ``random_patches(ws.groups, ws.n, rng)``, the start system's roots at those
     patches, ``random_gamma(rng)`` and ``StraightLineHomotopy(ws.system, start.system,
-    ws.system.coefficients(), start.system.term_coefficients, gamma, patches)``: the random
-    numbers are drawn in the same order, all normal ones in one call, and everything that depends
-    on the structure alone (which forms make each coefficient and each root's linear system, the
-    merged homotopy structure) is computed once per structure.
+    ws.system.coefficients(), start.system.term_coefficients, gamma, patches)``, which stay the
+    readable reference: the random numbers are drawn in the same order (all normal ones in one
+    call, then gamma), everything that depends on the structure alone (which forms make each
+    coefficient and each root's linear system, the merged homotopy structure) is computed once
+    per structure, and the arithmetic of one solve -- the forms, the unit patch rows, the
+    expanded coefficients, the roots' small linear systems (LU with partial pivoting) and the
+    homotopy's merged coefficients -- is one compiled call (``homotopy/_core/start.cpp``).  The
+    numbers differ from the reference's in the last bits only (numpy's complex products and
+    LAPACK's elimination round otherwise); ``tests/homotopy/test_setup.py`` bounds the difference.
 
     Parameters
     ----------
@@ -500,6 +484,12 @@ def linear_product_homotopy(ws, rng):
         The start roots (R, the m-homogeneous Bezout number), normalised to the patches.
     patches : ndarray (n_groups, n)
     gamma : complex
+
+    Raises
+    ------
+    RuntimeError
+        When a start root is not finite (a singular linear system of the random forms: an
+        internal error, of probability zero).
 
     References
     ----------
@@ -518,35 +508,21 @@ def linear_product_homotopy(ws, rng):
     """
     from .homotopy import StraightLineHomotopy, random_gamma
     s = _linear_product_setup(ws)
-    plan = s.plan
     draws = rng.standard_normal(s.n_draws)
-    # the complex numbers re + 1j im of _random_complex and random_patches, exactly
-    z = draws[s.interleave].view(np.complex128)
-    values = np.empty(len(z) + 1, dtype=np.complex128)    # [forms..., unit patch rows..., 1]
-    np.divide(z[:s.n_forms], np.sqrt(2.0), out=values[:s.n_forms])
-    for at in s.patch_at:
-        a = z[at]
-        values[at] = a / np.sqrt(a.real.dot(a.real) + a.imag.dot(a.imag))   # a / np.linalg.norm(a)
-    values[-1] = 1.0
-    n = ws.n
-    A = np.zeros(len(s.patch_at) * n, dtype=np.complex128)
-    A[s.patch_flat] = values[s.n_forms:-1]
-    A = A.reshape(len(s.patch_at), n)
-    vals = values[s.combo].prod(axis=1)
-    if s.combo_unique:
-        coef = np.empty(plan.n_terms, dtype=np.complex128)
-        coef[plan.combo_term] = vals
-    else:                                         # np.add.at's sums, in order, per component
-        coef = np.empty(plan.n_terms, dtype=np.complex128)
-        coef.real = np.bincount(plan.combo_term, weights=vals.real, minlength=plan.n_terms)
-        coef.imag = np.bincount(plan.combo_term, weights=vals.imag, minlength=plan.n_terms)
-    norm = np.sqrt(np.bincount(plan.term_eq, weights=np.abs(coef) ** 2, minlength=len(plan.eq_factor_slice)))
-    coef /= norm[plan.term_eq]
-    X0 = np.zeros((s.n_roots, n), dtype=np.complex128)
-    for gather, rhs, cols in s.solves:
-        sol = _solve(values[gather], rhs)[..., 0]                   # (G', R, m)
-        X0[:, cols] = sol.transpose(1, 0, 2).reshape(s.n_roots, -1)
     gamma = random_gamma(rng)
-    h = StraightLineHomotopy._from_coefficients(s.structure, ws.system.term_equation,
-                                                ws.system.term_coefficients, coef, gamma, A)
+    cF = ws.system.term_coefficients
+    if cF.dtype != np.complex128 or not cF.flags.c_contiguous:
+        cF = np.ascontiguousarray(cF, dtype=np.complex128)
+    at = s.layout
+    out = np.empty(at[-1], dtype=np.complex128)      # one buffer: A, X0, a, b, delta, gamma, scale
+    if not s.kernel.assemble(draws, cF, gamma, out):
+        # the roots solve their linear systems exactly up to rounding (the start systems' tests
+        # check their residuals); a singular linear solve gives non-finite roots
+        raise RuntimeError("internal error: start roots are not finite")
+    n, m = ws.n, s.structure.n_equations
+    A = out[at[0]:at[1]].reshape(-1, n)
+    X0 = out[at[1]:at[2]].reshape(-1, n)
+    h = StraightLineHomotopy._from_arrays(s.structure, out[None, at[2]:at[3]], out[None, at[3]:at[4]],
+                                          out[None, at[4]:at[5]], out[at[5]:at[6]], A[None],
+                                          out.view(np.float64)[None, 2 * at[6]:2 * at[6] + m])
     return h, X0, A, gamma

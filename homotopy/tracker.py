@@ -289,6 +289,25 @@ def compile_program(exponents, term_equation, n_equations, group_of):
                              np.ascontiguousarray(group_of, dtype=np.int64))
 
 
+def compile_linear_product_start(n, n_equations, n_draws, n_forms, draw, patch_col, group_start, combo,
+                                 combo_term, term_equation, gather, n_roots, target_index, target_equation,
+                                 start_index, n_merged):
+    """The compiled per-solve arithmetic of a linear-product start (``homotopy/_core/start.cpp``).
+
+    Its ``assemble(draws, target, gamma)`` turns one solve's ``n_draws`` standard normals, the
+    target's term coefficients (complex, C-contiguous) and gamma into the patches ``A``
+    (groups, n), the start roots ``X0`` (n_roots, n) and the homotopy's ``a``, ``b``, ``delta``
+    (1, n_merged) and equation scale (1, n_equations); :func:`homotopy.start.linear_product_homotopy`
+    says what each index array holds.  Every index is checked here once, ValueError when out of
+    range.
+    """
+    i = lambda v: np.ascontiguousarray(v, dtype=np.int64)      # noqa: E731
+    return _core_ext.LinearProductStart(int(n), int(n_equations), int(n_draws), int(n_forms), i(draw),
+                                        i(patch_col), i(group_start), i(combo), i(combo_term), i(term_equation),
+                                        i(gather), int(n_roots), i(target_index), i(target_equation),
+                                        i(start_index), int(n_merged))
+
+
 def _c(a, name="array"):
     try:
         return np.ascontiguousarray(a, dtype=np.complex128)

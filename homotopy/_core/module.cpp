@@ -3,7 +3,9 @@
 // hands over C-contiguous arrays; everything here runs without the GIL.
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
+#include <nanobind/stl/complex.h>
 #include <nanobind/stl/string.h>
+#include <nanobind/stl/vector.h>
 
 #include <algorithm>
 #include <atomic>
@@ -13,6 +15,7 @@
 #include <cstdint>
 #include <cstring>
 #include <limits>
+#include <memory>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -24,6 +27,7 @@
 #include "fivepoint.hpp"
 #include "parallel.hpp"
 #include "program.hpp"
+#include "start.hpp"
 #include "track.hpp"
 
 namespace nb = nanobind;
@@ -796,6 +800,51 @@ void outward(In<double> x, Buf<double> lo, Buf<double> hi) {
     hc::outward(x.data(), x.size(), lo.data(), hi.data());
 }
 
+// The linear-product start of one structure (start.cpp; homotopy/start.py builds it once per
+// working system): the index arrays copied and checked here.
+hc::LinearProductStart* make_linear_product_start(int64_t n, int64_t m, int64_t n_draws, int64_t n_forms,
+                                                  In<int64_t> draw, In<int64_t> patch_col, In<int64_t> group_start,
+                                                  In<int64_t> combo, In<int64_t> combo_term, In<int64_t> term_eq,
+                                                  In<int64_t> gather, int64_t n_roots, In<int64_t> target_index,
+                                                  In<int64_t> target_eq, In<int64_t> start_index, int64_t n_merged) {
+    require(draw.ndim() == 1 && draw.shape(0) % 2 == 0, "draw must have an even length");
+    require(combo.ndim() == 2 && combo.shape(1) >= 1, "combo must have shape (C, d_max)");
+    auto s = std::make_unique<hc::LinearProductStart>();
+    s->n = n, s->m = m, s->n_draws = n_draws, s->n_forms = n_forms, s->n_roots = n_roots, s->n_merged = n_merged;
+    s->n_values = static_cast<int64_t>(draw.shape(0) / 2);
+    s->d_max = static_cast<int64_t>(combo.shape(1));
+    s->draw = copy_of<int64_t>(draw);
+    s->patch_col = copy_of<int64_t>(patch_col);
+    s->group_start = copy_of<int64_t>(group_start);
+    s->combo = copy_of<int64_t>(combo);
+    s->combo_term = copy_of<int64_t>(combo_term);
+    s->term_eq = copy_of<int64_t>(term_eq);
+    s->gather = copy_of<int64_t>(gather);
+    s->target_index = copy_of<int64_t>(target_index);
+    s->target_eq = copy_of<int64_t>(target_eq);
+    s->start_index = copy_of<int64_t>(start_index);
+    try {
+        s->check();
+    } catch (const std::invalid_argument& e) {
+        throw nb::value_error(e.what());
+    }
+    return s.release();
+}
+
+// One solve's start, patches and homotopy coefficients into out (see LinearProductStart::layout).
+bool assemble_linear_product_start(const hc::LinearProductStart& s, In<double> draws, In<cplx> target, cplx gamma,
+                                   Buf<cplx> out) {
+    require(draws.ndim() == 1 && static_cast<int64_t>(draws.shape(0)) == s.n_draws,
+            "draws must have shape (" + std::to_string(s.n_draws) + ",)");
+    require(target.ndim() == 1 && target.shape(0) == s.target_index.size(),
+            "target must have shape (" + std::to_string(s.target_index.size()) + ",)");
+    const int64_t size = s.layout().back();
+    require(out.ndim() == 1 && static_cast<int64_t>(out.shape(0)) == size,
+            "out must have shape (" + std::to_string(size) + ",)");
+    nb::gil_scoped_release release;
+    return s.assemble(draws.data(), cptr(target), cx(gamma.real(), gamma.imag()), reinterpret_cast<cx*>(out.data()));
+}
+
 }  // namespace
 
 void bind_fivepoint(nb::module_& m);   // fivepoint.cpp
@@ -863,6 +912,12 @@ NB_MODULE(HC_MODULE, m) {
         .def("run", &FivePointPlan::run, "left"_a, "right"_a, "threads"_a);
     m.def("aligned_basis", &aligned_basis, "vectors"_a, "reference"_a, "out"_a, "ok"_a);
     bind_fivepoint(m);
+    nb::class_<hc::LinearProductStart>(m, "LinearProductStart")
+        .def(nb::new_(&make_linear_product_start), "n"_a, "m"_a, "n_draws"_a, "n_forms"_a, "draw"_a, "patch_col"_a,
+             "group_start"_a, "combo"_a, "combo_term"_a, "term_eq"_a, "gather"_a, "n_roots"_a, "target_index"_a,
+             "target_eq"_a, "start_index"_a, "n_merged"_a)
+        .def_prop_ro("layout", &hc::LinearProductStart::layout)
+        .def("assemble", &assemble_linear_product_start, "draws"_a, "target"_a, "gamma"_a, "out"_a);
     m.def("coincidences", &coincidences, "program"_a, "points"_a, "mask"_a, "tol"_a, "labels"_a, "nearest"_a);
     m.attr("TRACKING") = static_cast<int>(hc::TRACKING);
     m.attr("REACHED") = static_cast<int>(hc::REACHED);

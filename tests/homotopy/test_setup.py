@@ -1,5 +1,6 @@
-"""The per-solve set-up of solve(): the fused linear-product start (homotopy.start.linear_product_homotopy)
-against the step-by-step construction it replaces, bit for bit, and the per-structure caches."""
+"""The per-solve set-up of solve(): the fused linear-product start (homotopy.start.linear_product_homotopy,
+its arithmetic compiled in homotopy/_core/start.cpp) against the step-by-step construction it replaces,
+to rounding, and the per-structure caches."""
 
 import numpy as np
 import pytest
@@ -43,22 +44,56 @@ def _step_by_step(ws, rng):
     return h, X0, A, gamma
 
 
+EPS = np.finfo(float).eps
+
+
 @pytest.mark.parametrize("name", sorted(SYSTEMS))
 @pytest.mark.parametrize("seed", [0, 1, 7])
-def test_fused_linear_product_setup_is_bit_identical(name, seed):
+def test_fused_linear_product_setup_agrees_with_the_step_by_step_one(name, seed):
+    """The same random numbers, drawn in the same order, give the reference's homotopy and start
+    roots to rounding: the coefficients (products of up to d forms of unit-order entries, summed
+    and scaled to unit norm per equation) within a few d eps of the largest, each start root
+    within eps times the condition number of the start system's Jacobian at it."""
     f = SYSTEMS[name]
     r1, r2 = np.random.default_rng(seed), np.random.default_rng(seed)
-    h1, X1, A1, g1 = _step_by_step(homogenize(f, "multihomogeneous", r1), r1)
+    ws = homogenize(f, "multihomogeneous", r1)
+    h1, X1, A1, g1 = _step_by_step(ws, r1)
     h2, X2, A2, g2 = linear_product_homotopy(homogenize(f, "multihomogeneous", r2), r2)
-    for u, v in [(h1.a, h2.a), (h1.b, h2.b), (h1.delta, h2.delta), (h1.gamma, h2.gamma), (h1.patches, h2.patches),
-                 (h1.equation_scale, h2.equation_scale), (X1, X2), (A1, A2)]:
-        assert u.shape == v.shape and u.dtype == v.dtype
-        assert np.array_equal(u, v)                 # bit for bit, not within a tolerance
-    assert g1 == g2 and h1.structure is h2.structure
+    assert g1 == g2 and h1.structure is h2.structure and h1.n_instances == h2.n_instances == 1
     assert r1.random() == r2.random()               # the same numbers drawn from the generator
-    # the start roots lie on the patches
-    assert np.isfinite(X2).all()
-    assert np.allclose(X2 @ A2.T, 1.0, rtol=0, atol=64 * np.finfo(float).eps * np.abs(A2).sum())
+    d = int(np.asarray(ws.degrees).sum(axis=1).max())
+    for u, v in [(h1.a, h2.a), (h1.b, h2.b), (h1.delta, h2.delta), (h1.gamma, h2.gamma), (h1.patches, h2.patches),
+                 (h1.equation_scale, h2.equation_scale), (A1, A2)]:
+        assert u.shape == v.shape and u.dtype == v.dtype
+        assert np.abs(u - v).max() <= 8 * (d + 2) * EPS * np.abs(u).max()
+    assert (h2.a[h1.a == 0] == 0).all() and (h2.b[h1.b == 0] == 0).all()    # the same terms
+    assert X1.shape == X2.shape and np.isfinite(X2).all()
+    _, J, _ = h1.evaluate(X1[None], np.ones((1, len(X1)), dtype=np.complex128))
+    cond = np.linalg.cond(J[0])
+    err = np.linalg.norm(X1 - X2, axis=1)
+    assert (err <= 64 * EPS * cond * np.linalg.norm(X1, axis=1)).all()
+    # the start roots lie on the patches and solve the start system
+    assert np.allclose(X2 @ A2.T, 1.0, rtol=0, atol=64 * EPS * np.abs(A2).sum() * np.abs(X2).max())
+    H, _, _ = h2.evaluate(X2[None], np.ones((1, len(X2)), dtype=np.complex128))
+    assert np.abs(H).max() <= 64 * d * EPS * np.abs(X2).max() ** d * cond.max()
+
+
+def test_compiled_setup_refuses_arrays_of_another_structure():
+    """The compiled set-up checks its inputs: draws and target coefficients of another size are a
+    ValueError naming the argument, not a read past the end."""
+    from homotopy.start import _linear_product_setup
+    ws = homogenize(SYSTEMS["bilinear"])
+    s = _linear_product_setup(ws)
+    cF = np.ascontiguousarray(ws.system.term_coefficients, dtype=np.complex128)
+    out = np.empty(s.layout[-1], dtype=np.complex128)
+    with pytest.raises(ValueError, match="draws"):
+        s.kernel.assemble(np.zeros(s.n_draws - 1), cF, 1.0, out)
+    with pytest.raises(ValueError, match="target"):
+        s.kernel.assemble(np.zeros(s.n_draws), cF[:-1], 1.0, out)
+    with pytest.raises(ValueError, match="out"):
+        s.kernel.assemble(np.zeros(s.n_draws), cF, 1.0, out[:-1])
+    s.kernel.assemble(np.ones(s.n_draws), cF, 0.6 + 0.8j, out)
+    assert out[s.layout[5]] == 0.6 + 0.8j        # gamma, where the layout says
 
 
 def test_structure_caches_do_not_mix_systems():
