@@ -827,7 +827,7 @@ def _jumps(out, groups, options, symmetry):
 
 def solve_homotopy(h: StraightLineHomotopy, X0, *, options: SolverOptions = SolverOptions(),
                    rng=None, infinity=None, symmetry=None, quality=None, client=None, chart=None,
-                   expected=None, deadline=None):
+                   expected=None, deadline=None, _tracker=None):
     """Run the pipeline on a prepared homotopy over instances x paths.
 
     Parameters
@@ -878,6 +878,10 @@ def solve_homotopy(h: StraightLineHomotopy, X0, *, options: SolverOptions = Solv
     deadline : float, optional
         A ``time.perf_counter()`` value after which no work starts (default:
         ``options.time_limit`` seconds from now, if set).
+    _tracker : TrackerOptions, optional
+        Internal: the first pass's settings when the caller resolved them for another kind of
+        start (:func:`solve`: ``first_pass_tracker(options, start_system, ...)``); default
+        ``first_pass_tracker(options, "parameter")``.
 
     Returns
     -------
@@ -909,7 +913,8 @@ def solve_homotopy(h: StraightLineHomotopy, X0, *, options: SolverOptions = Solv
     if client is not None:
         from .distributed import PathBlocks
         spread = PathBlocks.of(client)
-    out = _pipeline(h, X0, None, first_pass_tracker(options, "parameter"), options.endgame,
+    tracker = first_pass_tracker(options, "parameter") if _tracker is None else _tracker
+    out = _pipeline(h, X0, None, tracker, options.endgame,
                     options, infinity, Q, image, spread, chart, deadline, cycles=(symmetry, None))
     out["retracked"] = np.zeros((N, P), dtype=bool)
     out["start"] = X0
@@ -1109,31 +1114,6 @@ def _precision_options(threads, check_successes) -> PrecisionOptions:
     return PrecisionOptions(threads=threads, check_successes=check_successes)
 
 
-def _with_first_pass_tracker(options, start_system, projective_only):
-    """``replace(options, tracker=first_pass_tracker(...))``, one object per options object and
-    kind (cached by identity: the default options of every solve make one)."""
-    key = (id(options), start_system, projective_only)
-    hit = _RESOLVED.get(key)
-    if hit is not None and hit[0] is options:
-        return hit[1]
-    try:                                  # equal options (frozen dataclasses): the same settings
-        by_value = (options, start_system, projective_only)
-        resolved = _RESOLVED.get(by_value)
-    except TypeError:                     # a field not hashable: no cache
-        by_value = resolved = None
-    if resolved is None:
-        resolved = replace(options, tracker=first_pass_tracker(options, start_system, projective_only))
-    if len(_RESOLVED) > 64:
-        _RESOLVED.clear()
-    _RESOLVED[key] = (options, resolved)
-    if by_value is not None:
-        _RESOLVED[by_value] = resolved
-    return resolved
-
-
-_RESOLVED: dict = {}
-
-
 def _check_system(system):
     """ValueError for equations that are no condition (0 = 0) or inconsistent (1 = 0); the
     square check, with its hint on projective groups, is :func:`homogenize`'s.  When no term is
@@ -1250,9 +1230,7 @@ def solve(system, *, start_system: str = "multihomogeneous", seed=None,
     _check_system(system)
     rng = as_generator(seed)
     ws = homogenize(system, start_system, rng)
-    if options.tracker is None and first_pass_tracker(options, start_system, ws.infinity is None) is not \
-            first_pass_tracker(options, "parameter"):       # (else solve_homotopy picks the same)
-        options = _with_first_pass_tracker(options, start_system, ws.infinity is None)
+    tracker = first_pass_tracker(options, start_system, ws.infinity is None)
     n = ws.n
     if start_system == "total_degree":
         st = total_degree_start_system(ws.system.degrees, n, variables=ws.system.variables)
@@ -1268,7 +1246,7 @@ def solve(system, *, start_system: str = "multihomogeneous", seed=None,
         h, X0, A, gamma = linear_product_homotopy(ws, rng)
     t_setup = time.perf_counter()
     out = solve_homotopy(h, X0[None], options=options, rng=rng, infinity=ws.infinity, client=client,
-                         chart=ws, expected=expected, deadline=deadline)
+                         chart=ws, expected=expected, deadline=deadline, _tracker=tracker)
     # the paths double precision did not resolve, again with adaptive precision (AMP criteria)
     # and the system's exact coefficients (homotopy.precision); the successes are checked only
     # where the double verdict was reached with rounded coefficients
