@@ -431,9 +431,7 @@ def _linear_product_setup(ws) -> _LinearProductSetup:
     selection = _root_selection(degrees, groups)
     R = 0 if selection is None else len(selection[0])
     gathers = [np.zeros(0, dtype=np.int64)]
-    for g, idx in enumerate(groups):         # per group and root: the chosen forms, then the patch row
-        if R == 0:
-            break
+    for g, idx in enumerate(groups if R else ()):   # per group and root: the chosen forms, the patch row
         size = len(idx)
         gather = np.empty((R, size, size), dtype=np.int64)
         # row-major forms of group g: factor i, coordinate c at f0[g] + i * size + c

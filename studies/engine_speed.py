@@ -29,7 +29,9 @@ same run:
     ``homotopy.solve`` draws (homogenize -> linear_product_start_system ->
     random patches -> StraightLineHomotopy with per-instance target
     coefficients -> solve_homotopy; solve itself uses the fused
-    ``homotopy.start.linear_product_homotopy``, bit for bit the same), with ``threads=1`` and with every core; the baseline
+    ``homotopy.start.linear_product_homotopy``, whose per-solve arithmetic is one compiled call:
+    the same random numbers, the same start system, roots and homotopy to rounding), with
+    ``threads=1`` and with every core; the baseline
     for the batching speed-up is the same pipeline called one instance at a
     time in a Python loop (``--n-loop`` systems, extrapolated); with
     ``--workers W > 1`` also W processes of one thread each.
@@ -1162,7 +1164,8 @@ def _report(args, argv, single, single1, split, prof, batch, loop1, loopA, sizes
         markdown_table(["threads", "`solve`", "in `track_waypoints`", "in `refine`, `coincidences`",
                         "Python (the rest)", "`track_waypoints` calls per solve"], split_rows), "",
         f"Python is homogenising, the start system, its roots, the patches and the homotopy (one "
-        f"function over a per-structure cache, `homotopy.start.linear_product_homotopy`), classification "
+        f"function over a per-structure cache, `homotopy.start.linear_product_homotopy`, whose "
+        f"arithmetic is one compiled call), classification "
         f"and the result. `solve`'s own timings over part 1 (medians): setup "
         f"(homogenise, start system, roots, patches, homotopy) "
         f"{_t(float(np.median(single['setup'])))}, `solve_homotopy` {_t(float(np.median(single['track'])))}; "
