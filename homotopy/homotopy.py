@@ -332,45 +332,81 @@ class WorkingSystem:
         return out
 
     def _on_positive_dimensional(self, X, offset, iterations):
-        keep = self._free
         with np.errstate(all="ignore"):
             Z0, finite = self._chart_point(X)
             F, Js, S, cols, ok = self._scaled_jacobian(Z0)
             finite &= ok
-            v = np.ones(Js.shape[::2], dtype=np.complex128)
-            if ok.any():
-                v[ok] = np.conj(np.linalg.svd(Js[ok])[2][:, -1, :])
-            v *= cols                                       # the null direction, unscaled
-            v /= np.linalg.norm(v, axis=-1, keepdims=True)
-            u0 = Z0[:, keep]
-            size = np.linalg.norm(u0, axis=-1)
-            p = u0 + offset * size[:, None] * v
-            Z = Z0.copy()
-            Z[:, keep] = p                                  # off the singular point itself
-            Z, _ = self._chart_point(Z)
-            m = F.shape[1]
-            for _ in range(iterations):
-                F, Jc, S, _ = self._chart_system(Z)
-                u = Z[:, keep]
-                A = np.concatenate([Jc, np.conj(v)[:, None, :]], axis=1)
-                b = np.zeros(A.shape[:2], dtype=np.complex128)
-                b[:, :m] = -F
-                b[:, -1] = -np.einsum("ki,ki->k", np.conj(v), u - p)
-                A[:, :m] /= S[..., None]                    # the equations in their own scale
-                b[:, :m] /= S
-                Ah = np.conj(np.swapaxes(A, 1, 2))
-                try:
-                    d = np.linalg.solve(Ah @ A, (Ah @ b[..., None]))[..., 0]
-                except np.linalg.LinAlgError:
-                    break
-                Zn = Z.copy()
-                Zn[:, keep] = u + d
-                Z, _ = self._chart_point(Zn)
-            F, _, S, _ = self._chart_system(Z)
-            rr = (np.abs(F) / S).max(axis=-1, initial=0.0)
-            moved = np.linalg.norm(Z[:, keep] - u0, axis=-1) >= 0.5 * offset * size
-            out = finite & np.isfinite(rr) & (rr <= 1e-11) & moved
+            out = np.zeros(len(X), dtype=bool)
+            if finite.any():
+                out[finite] = self._slice_solves(Z0[finite], _null_direction(Js[finite], cols[finite]),
+                                                 offset, iterations)
+            # where a coordinate vanishes along the component (x = 0 on the line of x (x - 1),
+            # x (y - 1), reached as x ~ 1e-28), the equations in their own scale make the point
+            # look isolated and their flattest direction is not the tangent; the Jacobian rows
+            # in their own norm give it
+            rest = np.nonzero(finite & ~out)[0]
+            if len(rest):
+                _, Jc, _, _ = self._chart_system(Z0[rest], scales=False)
+                Jr = Jc * cols[rest][:, None, :]
+                Jr /= np.where((rn := np.linalg.norm(Jr, axis=-1, keepdims=True)) > 0, rn, 1.0)
+                good = np.isfinite(Jr).all(axis=(1, 2))
+                if good.any():
+                    out[rest[good]] = self._slice_solves(Z0[rest[good]], _null_direction(Jr[good], cols[rest[good]]),
+                                                         offset, iterations)
         return out
+
+    def _slice_solves(self, Z0, v, offset, iterations):
+        """Gauss-Newton on the system and the hyperplane through ``p = z + offset ||z|| v``
+        normal to ``v``, from ``p`` (chart points Z0 (k, n), unit directions v (k, n')): whether it
+        ends at a solution on that hyperplane (relative residual at its own scale, or, away
+        from the origin of the chart, at the unit-norm representative, below 1e-11), at least
+        ``offset ||z|| / 2`` from ``z``."""
+        keep = self._free
+        u0 = Z0[:, keep]
+        size = np.linalg.norm(u0, axis=-1)
+        # the unit-norm residual tells a solution only where the slice's offset is a fair part
+        # of the unit-norm representative: near the origin of the chart every point has a tiny one
+        fair = size >= 0.1 * np.linalg.norm(Z0, axis=-1)
+        size = np.where(size > 0, size, 1.0)            # a root at the origin: no scale, take 1
+        p = u0 + offset * size[:, None] * v
+        Z = Z0.copy()
+        Z[:, keep] = p                                  # off the singular point itself
+        Z, _ = self._chart_point(Z)
+        m = self.system.n_equations
+        for _ in range(iterations):
+            F, Jc, S, _ = self._chart_system(Z)
+            u = Z[:, keep]
+            A = np.concatenate([Jc, np.conj(v)[:, None, :]], axis=1)
+            b = np.zeros(A.shape[:2], dtype=np.complex128)
+            b[:, :m] = -F
+            b[:, -1] = -np.einsum("ki,ki->k", np.conj(v), u - p)
+            A[:, :m] /= S[..., None]                    # the equations in their own scale
+            b[:, :m] /= S
+            Ah = np.conj(np.swapaxes(A, 1, 2))
+            try:
+                d = np.linalg.solve(Ah @ A, (Ah @ b[..., None]))[..., 0]
+            except np.linalg.LinAlgError:
+                break
+            Zn = Z.copy()
+            Zn[:, keep] = u + d
+            Z, _ = self._chart_point(Zn)
+        F, _, S, _ = self._chart_system(Z)
+        rr = (np.abs(F) / S).max(axis=-1, initial=0.0)
+        rh = self._unit_norm_residual(Z, F)
+        moved = np.linalg.norm(Z[:, keep] - u0, axis=-1) >= 0.5 * offset * size
+        return moved & (((rr <= 1e-11) & np.isfinite(rr)) | ((rh <= 1e-11) & np.isfinite(rh) & fair))
+
+    def _unit_norm_residual(self, Z, F):
+        """``max_k |F_k| / ||c_k||`` at the unit-norm representative of chart points Z (k, n)
+        whose values are F (k, m): each equation is homogeneous of a degree ``d_kg`` in each group
+        ``g``, so dividing by ``prod_g ||z_g||^d_kg`` evaluates it there."""
+        s = self.system
+        first = np.unique(s.term_equation, return_index=True)[1]           # a term per equation
+        deg = np.array([[s.term_exponents[t, list(g)].sum() for g in self.groups] for t in first])
+        norms = np.stack([np.linalg.norm(Z[:, list(g)], axis=-1) for g in self.groups], axis=-1)
+        cnorm = np.sqrt(np.bincount(s.term_equation, np.abs(s.term_coefficients) ** 2, minlength=len(first)))
+        with np.errstate(all="ignore"):
+            return (np.abs(F) / (np.exp(np.log(norms) @ deg.T) * cnorm)).max(axis=-1, initial=0.0)
 
     @cached_property
     def _free(self) -> np.ndarray:
@@ -415,11 +451,6 @@ class WorkingSystem:
         None when ``scales`` is False."""
         s = self.system
         F, J = s.evaluate_and_jacobian(Z)
-        S = None
-        if scales:
-            S = np.zeros((len(Z), s.n_equations))
-            np.add.at(S.T, s.term_equation, self._term_sizes(np.abs(Z)).T)
-            S = np.where(S > 0, S, 1.0)
         cols = np.ones((len(Z), self.n))
         rows = [J]
         for g, idx in enumerate(self.groups):
@@ -432,8 +463,25 @@ class WorkingSystem:
                 row = np.zeros((len(Z), 1, self.n), dtype=np.complex128)
                 row[:, 0, idx] = np.conj(Z[:, idx])
                 rows.append(row)
+        S = None
+        if scales:
+            # a coordinate that is exactly 0 is known to eps times its group's norm: its terms
+            # count at that size (an equation all of whose terms vanish there, like x (x - 1)
+            # at x = 0 on a solution curve, keeps a finite scale and Jacobian row)
+            A = np.abs(Z)
+            A = np.where(A > 0, A, np.finfo(float).eps * cols)
+            S = np.zeros((len(Z), s.n_equations))
+            np.add.at(S.T, s.term_equation, self._term_sizes(A).T)
+            S = np.where(S > 0, S, 1.0)
         keep = self._free
         return F, np.concatenate(rows, axis=1)[:, :, keep], S, cols[:, keep]
+
+
+def _null_direction(J, cols):
+    """The right singular vector of the smallest singular value of each J (k, r, n') in
+    column-scaled coordinates (``cols`` (k, n'), the columns' scales), unscaled to unit length."""
+    v = np.conj(np.linalg.svd(J)[2][:, -1, :]) * cols
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
 
 
 #: The start systems (``mode`` of :func:`homogenize`, ``start_system`` of :func:`~homotopy.solve`).

@@ -303,7 +303,7 @@ def _needs_precision(h, out, options, infinity):
 
 
 def escalate(h, out: dict, target=None, options: PrecisionOptions = PrecisionOptions(), *,
-             infinity=None) -> dict:
+             infinity=None, chart=None) -> dict:
     """Track again, with adaptive precision, the paths double precision did not resolve.
 
     The paths taken are those whose status is singular, min_step_size,
@@ -328,6 +328,15 @@ def escalate(h, out: dict, target=None, options: PrecisionOptions = PrecisionOpt
         ``infinity(x) -> (N, P)``, the pipeline's measure (``ws.infinity_measure``):
         unfinished paths whose end point is below ``options.at_infinity_tol``
         are left alone (diverging paths gain nothing from more precision).
+    chart : WorkingSystem, optional
+        The system's :class:`~homotopy.homotopy.WorkingSystem`: an end point is
+        then accepted only if its relative residual in the variables' own scale
+        (:meth:`~homotopy.homotopy.WorkingSystem.scaled_quality`) is within
+        ``options.residual_tol`` too.  A point of a solution curve on which a
+        coordinate vanishes (``x = 1e-40`` on the line ``x = 0`` of ``x (x - 1),
+        x (y - 1)``) has a tiny absolute residual and error bound, but is no root
+        at its own scale (relative residual 1); a root's rounded end point has a
+        relative residual of a few eps times the degree.
 
     Returns
     -------
@@ -405,6 +414,9 @@ def escalate(h, out: dict, target=None, options: PrecisionOptions = PrecisionOpt
         ok = (need & (r.code == TrackCode.REACHED) & (accuracy <= options.final_tol)
               & (r.newton_step <= np.maximum(64 * accuracy, np.where(r.bits > 53, _NEWTON_FLOOR_DD, _NEWTON_FLOOR)))
               & (r.residual <= np.maximum(options.residual_tol, 64 * r.eval_error)))
+    if chart is not None and ok.any():
+        rr, _ = chart.scaled_quality(r.x[ok])
+        ok[ok] = rr <= options.residual_tol
     # a re-tracked end point on top of another non-singular one is a path jump: refused
     others = (out["status"] == _SUCCESS) & ~need
     pts = np.where(ok[..., None], r.x, out["x"])

@@ -1257,7 +1257,7 @@ def solve(system, *, start_system: str = "multihomogeneous", seed=None,
             prec = _precision_options(options.threads, check)
         except TypeError:                 # threads not hashable: PrecisionOptions and the tracker judge it
             prec = PrecisionOptions(threads=options.threads, check_successes=check)
-        out = escalate(h, out, ws.system, prec, infinity=ws.infinity)
+        out = escalate(h, out, ws.system, prec, infinity=ws.infinity, chart=ws)
     t_track = time.perf_counter()
     bounds = system_bounds(system)
     cert = None

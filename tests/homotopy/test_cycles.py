@@ -106,3 +106,20 @@ def test_close_simple_roots_are_two_solutions():
     assert np.allclose(roots, [-e, e], rtol=1e-6, atol=0)
     assert list(r.multiplicities()) == [1, 1]
     assert len(r.distinct_solutions(only_nonsingular=True)) == len(r.solutions()) == 2
+
+
+def test_points_of_a_line_where_a_coordinate_vanishes_are_no_roots():
+    """x (x - 1) = x (y - 1) = 0: the line x = 0 and the point (1, 1).  The paths that end on the
+    line (x ~ 1e-28: tiny absolute residuals, relative residual 1) are not reported as successes
+    (the adaptive-precision re-tracking used to accept them, condition 1e120), and the line is
+    found positive-dimensional; an isolated quadruple root at the origin (x^2 = y^2 = 0), whose
+    neighbourhood has tiny unit-norm residuals too, is not."""
+    from homotopy import PathStatus
+    r = solve(parse_system("x*(x - 1); x*(y - 1)", "x, y"), seed=0)
+    names = np.array(r.status_names())
+    ok = names == PathStatus.SUCCESS.value
+    assert ok.sum() == 1 and np.allclose(r.solutions_all[ok][0], [1, 1], atol=1e-12)
+    assert (names == PathStatus.POSITIVE_DIMENSIONAL.value).sum() >= 1
+    q = solve(parse_system("x^2; y^2", "x, y"), seed=0)
+    assert list(q.multiplicities()) == [4]
+    assert PathStatus.POSITIVE_DIMENSIONAL.value not in q.status_names()
