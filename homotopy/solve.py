@@ -57,6 +57,7 @@ from .jumps import duplicate_clusters, duplicate_tolerance, find_jumps, projecti
 from .precision import PrecisionOptions, escalate
 from .result import STATUS_CODES, PathStatus, SolveResult
 from .start import linear_product_homotopy, normalize_to_patches, total_degree_start_system
+from .system import PolynomialSystem
 from .tracker import (CONSERVATIVE, DEFAULT, FAST, TrackCode, TrackerOptions, TrackState, refine,
                       track_adaptive, track_waypoints)
 
@@ -1226,6 +1227,9 @@ def solve(system, *, start_system: str = "multihomogeneous", seed=None,
     deadline = None if options.time_limit is None else t_start + options.time_limit
     if start_system not in MODES:
         raise ValueError(f"start_system must be 'multihomogeneous' or 'total_degree', got {start_system!r}")
+    if not isinstance(system, PolynomialSystem):
+        raise TypeError(f"system must be a PolynomialSystem (homotopy.parse_system makes one from text), "
+                        f"got {type(system).__name__}")
     if system.n_parameters:
         raise ValueError("system: has parameters; use parameter_homotopy or fix them")
     _check_system(system)
@@ -1245,6 +1249,9 @@ def solve(system, *, start_system: str = "multihomogeneous", seed=None,
     else:       # the same numbers as the four steps above with a linear-product start (which
         # checks that its roots are finite)
         h, X0, A, gamma = linear_product_homotopy(ws, rng)
+    if expected is not None and expected > len(X0):
+        raise ValueError(f"expected: {expected} solutions exceed the {len(X0)} paths of the {start_system} start "
+                         "system, which bound the isolated solutions counted with multiplicity")
     t_setup = time.perf_counter()
     out = solve_homotopy(h, X0[None], options=options, rng=rng, infinity=ws.infinity, client=client,
                          chart=ws, expected=expected, deadline=deadline, _tracker=tracker)

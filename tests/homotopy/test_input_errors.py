@@ -128,3 +128,14 @@ def test_parameter_homotopy_accepts_terms_live_through_the_parameter():
     X = r.solutions()
     X = X[np.argsort(X[:, 0].real)]
     assert np.all(np.abs(X - [[-s, -s], [s, s]]) <= 64 * EPS)
+
+
+def test_solve_names_a_system_that_is_not_one_and_an_impossible_expected():
+    from homotopy import parse_system, solve
+    with pytest.raises(TypeError, match="system must be a PolynomialSystem.*parse_system"):
+        solve("x - 1")
+    with pytest.raises(TypeError, match="got NoneType"):
+        solve(None)
+    with pytest.raises(ValueError, match="expected: 5 solutions exceed the 3 paths"):
+        solve(parse_system("x^3 - 1", "x"), expected=5)
+    assert solve(parse_system("x^3 - 1", "x"), expected=3, seed=0).n_success == 3
