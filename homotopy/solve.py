@@ -256,6 +256,41 @@ def _first_pass(tw, h, X0, wps, tracker, active, deadline, block, **kw):
 
 def _checkpoint_pass(tw, h, X0, wps, tracker, active, deadline, opts, endgame, infinity, quality, verdict,
                      image):
+    """:func:`_checkpoint_block` on all paths at once, or, under a time limit, on blocks of
+    ``time_block`` paths, each taken to ``t = 0`` before the next starts (one pass to ``t_K`` over
+    every path first would leave no time for the rest: a limit that the whole solve exceeds
+    would then end every path unfinished); a block is started only before the deadline."""
+    N, P, n = X0.shape
+    B = opts.time_block
+    if deadline is None or P <= B:
+        return _checkpoint_block(tw, h, X0, wps, tracker, active, deadline, opts, endgame, infinity, quality,
+                                 verdict, image)
+    parts = []
+    for a in range(0, P, B):
+        b = slice(a, min(P, a + B))
+        act = None if active is None else active[:, b]
+        if _past(deadline):                  # not tracked: the core returns the start points as given
+            st = tw(h, X0[:, b], wps, tracker, active=np.zeros((N, b.stop - a), dtype=bool), keep_waypoints=True,
+                    refine_iterations=opts.refine_iterations, threads=opts.threads)
+            parts.append((st, np.zeros((N, b.stop - a), dtype=bool), infinity(st.x_waypoints), None))
+        else:
+            parts.append(_checkpoint_block(tw, h, X0[:, b], wps, tracker, act, deadline, opts, endgame, infinity,
+                                           quality, verdict, image))
+    fields = {k: np.concatenate([getattr(q[0], k) for q in parts], axis=1)
+              for k in ("x", "code", "segment", "tau", "t", "accepted", "rejected", "step", "x_waypoints",
+                        "residual", "condition", "newton_step")}
+    fields["good"] = np.concatenate([q[0].good if q[0].good is not None else np.zeros(q[1].shape, dtype=bool)
+                                     for q in parts], axis=1)
+    st = TrackState(clean=np.zeros(N, dtype=bool), **fields)   # (coincidences across blocks: not judged here)
+    tracked = np.concatenate([q[1] for q in parts], axis=1)
+    m_wp = np.concatenate([q[2] for q in parts], axis=1)
+    val = [q[3] for q in parts]
+    valuation = None if any(v is None for v in val) else tuple(np.concatenate(c, axis=1) for c in zip(*val))
+    return st, tracked, m_wp, valuation
+
+
+def _checkpoint_block(tw, h, X0, wps, tracker, active, deadline, opts, endgame, infinity, quality, verdict,
+                      image):
     """The first pass with the valuation waypoints: every path to the last geometric waypoint
     ``t_K`` (the point kept at each), then to ``t = 0`` with refinement and the compiled verdict
     only the paths whose valuation does not already show them diverging: a path to infinity

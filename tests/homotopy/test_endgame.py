@@ -367,6 +367,29 @@ def test_time_limit_leaves_paths_with_their_own_status():
         solve(cyclic(4), expected=-1)
 
 
+def test_time_limit_keeps_the_blocks_finished_before_it(monkeypatch):
+    """With a limit, the first pass takes each block of paths to t = 0 before the next starts:
+    a limit that passes during the solve keeps the roots found so far (the two stages over every
+    path had left none).  The clock is replaced by a count of blocks, so the test does not
+    depend on the machine's speed."""
+    import sys
+    from homotopy import SolverOptions
+    S = sys.modules["homotopy.solve"]
+    started = [0]
+    block = S._checkpoint_block
+
+    def counted(*a, **k):
+        started[0] += 1
+        return block(*a, **k)
+    monkeypatch.setattr(S, "_checkpoint_block", counted)
+    monkeypatch.setattr(S, "_past", lambda deadline: deadline is not None and started[0] >= 2)
+    g = parse_system("; ".join(f"x{i}^2 - {i + 2}" for i in range(10)), ", ".join(f"x{i}" for i in range(10)))
+    r = solve(g, seed=0, options=SolverOptions(time_limit=3600.0, time_block=256))
+    assert r.n_success == 256 and r.n_time_limit == 1024 - 256        # the first block, finished
+    Z = r.solutions()
+    assert np.allclose(Z ** 2, np.arange(2, 12), rtol=1e-12)
+
+
 def test_chart_measures_at_points_where_the_scaled_jacobian_overflows():
     # a limit with h = 1e-200 is a finite point of the chart whose terms overflow: no number
     # there (the SVD of a matrix with NaN raised LinAlgError), and the other points still measured
