@@ -765,6 +765,19 @@ def homotopy_structure(target: PolynomialSystem, start: PolynomialSystem = None)
     return s
 
 
+def _scaled_norms(c, equation, m):
+    """Per row of ``c`` (N, T) and equation, the norm of the coefficients ``equation`` assigns
+    it, as ``M sqrt(sum (|c| / M)^2)`` with ``M`` the largest ``|c|`` (no overflow for
+    coefficients up to the largest double, none lost below 1e-154)."""
+    a = np.abs(c)
+    M = np.zeros((len(c), m))
+    np.maximum.at(M.T, equation, a.T)
+    M = np.where(M > 0, M, 1.0)
+    s2 = np.zeros((len(c), m))
+    np.add.at(s2.T, equation, ((a / M[:, equation]) ** 2).T)
+    return M * np.sqrt(s2)
+
+
 def _scatter(index, unique, coef, width):
     coef = np.atleast_2d(coef)
     out = np.zeros((coef.shape[0], width), dtype=np.complex128)
@@ -830,15 +843,17 @@ class StraightLineHomotopy:
     def _scale_and_set(self, structure, target_equation, cF, cG, gamma, patches):
         """Scale each target equation to unit coefficient norm, merge the terms, :meth:`_set`."""
         m = structure.n_equations
-        if cF.shape[0] == 1:     # the same sums, term by term in order, without np.add.at's setup
-            sF = np.bincount(target_equation, weights=(np.abs(cF[0]) ** 2), minlength=m)[None]
-        elif cF.shape[0] <= 8:   # (the same, row by row)
+        with np.errstate(over="ignore", under="ignore"):     # (then _scaled_norms below)
             w = np.abs(cF) ** 2
-            sF = np.stack([np.bincount(target_equation, weights=row, minlength=m) for row in w])
-        else:
-            sF = np.zeros((cF.shape[0], m))
-            np.add.at(sF.T, target_equation, (np.abs(cF) ** 2).T)
-        sF = np.sqrt(np.maximum(sF, 1e-300))
+            if cF.shape[0] <= 8:   # the same sums, term by term in order, without np.add.at's setup
+                sF = np.stack([np.bincount(target_equation, weights=row, minlength=m) for row in w])
+            else:
+                sF = np.zeros((cF.shape[0], m))
+                np.add.at(sF.T, target_equation, w.T)
+        if np.all((sF > 1e-280) & (sF < 1e280)):
+            sF = np.sqrt(np.maximum(sF, 1e-300))
+        else:                                             # |c|^2 overflows or loses digits
+            sF = np.maximum(_scaled_norms(cF, target_equation, m), 1e-150)
         cF = cF / sF[:, target_equation]
         U = structure.n_terms
         a = _scatter(structure.target_index, structure.target_unique, cF, U)

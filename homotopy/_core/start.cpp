@@ -165,6 +165,22 @@ bool LinearProductStart::assemble(const double* d, const cx* cF, cx gamma, cx* o
     std::fill(norm.begin(), norm.end(), 0.0);     // the homotopy: the target's equations to unit norm
     for (size_t t = 0; t < target_eq.size(); ++t) norm[target_eq[t]] += norm2(cF[t]);
     for (int64_t k = 0; k < m; ++k) {
+        if (!(norm[k] > 1e-280 && norm[k] < 1e280)) {   // |c|^2 overflows or loses digits: M sqrt(sum (|c|/M)^2)
+            double big = 0.0, s2 = 0.0;
+            for (size_t t = 0; t < target_eq.size(); ++t)
+                if (target_eq[t] == k) big = std::max(big, std::hypot(cF[t].re, cF[t].im));
+            if (big > 0.0)
+                for (size_t t = 0; t < target_eq.size(); ++t)
+                    if (target_eq[t] == k) {
+                        const double q = std::hypot(cF[t].re, cF[t].im) / big;
+                        s2 += q * q;
+                    }
+            if (big > 0.0) {
+                scale[k] = big * std::sqrt(s2);
+                norm[k] = 1.0 / scale[k];
+                continue;
+            }
+        }
         scale[k] = std::sqrt(std::max(norm[k], 1e-300));
         norm[k] = 1.0 / scale[k];
     }

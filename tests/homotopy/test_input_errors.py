@@ -139,3 +139,17 @@ def test_solve_names_a_system_that_is_not_one_and_an_impossible_expected():
     with pytest.raises(ValueError, match="expected: 5 solutions exceed the 3 paths"):
         solve(parse_system("x^3 - 1", "x"), expected=5)
     assert solve(parse_system("x^3 - 1", "x"), expected=3, seed=0).n_success == 3
+
+
+@pytest.mark.parametrize("scale", ["1e154", "1e300", "1e-200"])
+@pytest.mark.parametrize("start", ["multihomogeneous", "total_degree"])
+def test_coefficients_near_the_ends_of_the_double_range(scale, start):
+    """Each equation is scaled to unit coefficient norm: a norm by sum of squares overflowed
+    above 1.3e154 (ValueError: 'its coefficients do not match the homotopy's target')."""
+    import warnings
+    from homotopy import parse_system, solve
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        r = solve(parse_system(f"{scale}*x^2 - 4*{scale}", "x"), seed=0, start_system=start)
+    assert r.n_success == 2
+    assert np.allclose(np.sort(r.solutions().ravel().real), [-2.0, 2.0], rtol=64 * np.finfo(float).eps)
