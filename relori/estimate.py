@@ -1506,7 +1506,9 @@ def _second_interpretation(best, search, n_used, sigma_given, level=0.95):
     or, with ``sigma`` given (the errors in units of a known variance),
     ``S' - S <= chi2(p; level)`` when that is larger -- unless the best
     minimum is exact (residuals at rounding level: then the data, not the
-    stated noise, bound the answer); while it lies outside the linear confidence
+    stated noise, bound the answer; another exact positive minimum is then a second
+    interpretation too: noise-free rays of a plane have two, Longuet-Higgins 1984); while it
+    lies outside the linear confidence
     region of the best, ``delta^T C^+ delta > chi2(p; level)`` (``delta =
     (b' - b, omega)``, ``omega`` the rotation vector of ``q' q*``, ``C`` the
     covariance): not the same answer at the noise level, but one the data
@@ -1522,7 +1524,8 @@ def _second_interpretation(best, search, n_used, sigma_given, level=0.95):
         rise = max(rise, chi)
     Cp = np.linalg.pinv(0.5 * (best.covariance + best.covariance.T), hermitian=True)
     for m in search.minima:
-        if m is best or not m.mostly_positive or m.error - best.error > rise:
+        both_exact = best.status == 2 and m.status == 2      # two exact fits: the plane's two
+        if m is best or not m.mostly_positive or (m.error - best.error > rise and not both_exact):
             continue
         dq = quat.canonical(quat.multiply(m.q, quat.conjugate(best.q)))
         axis, angle = quat.to_axis_angle(dq)
@@ -1531,11 +1534,13 @@ def _second_interpretation(best, search, n_used, sigma_given, level=0.95):
             continue
         dr = float(np.degrees(angle))
         db = float(np.degrees(np.arccos(np.clip(m.b @ best.b, -1.0, 1.0))))
+        fit = ("both exactly (residuals at rounding level, as the two interpretations of a "
+               "plane's rays have)" if both_exact else
+               f"alike: squared errors {best.error:.4g} and {m.error:.4g}, {100 * level:g} % "
+               f"likelihood region up to {best.error + rise:.4g}")
         return (f"two interpretations {dr:.3g} deg (rotation) and {db:.3g} deg (baseline) "
-                f"apart fit the {n_used} pairs alike: squared errors {best.error:.4g} and "
-                f"{m.error:.4g}, {100 * level:g} % likelihood region up to "
-                f"{best.error + rise:.4g}: the data do not tell them apart (too few pairs for "
-                f"the noise, or near a critical surface)")
+                f"apart fit the {n_used} pairs {fit}: the data do not tell them apart (too few "
+                f"pairs for the noise, or near a critical surface)")
     return None
 
 

@@ -1089,7 +1089,7 @@ def robust_orientation(rays_left, rays_right, *, sigma=None, sigma_right=None,
                      f"{np.array2string(std[3:], precision=2)}, max_std {max_std}; condition {cond:.2e}")
         elif status == 0:
             status, extra, R, t, zf, inl, m, std, cond = _critical_checks(
-                R, t, zf, inl, std, cond, pool, L, Rr, vl, vr, prod, threshold, max_std)
+                R, t, zf, inl, std, cond, pool, L, Rr, vl, vr, prod, threshold, max_std, given)
     return _result(R, t, inl, zf, status, extra, locals(), t_start, timings)
 
 
@@ -1176,15 +1176,18 @@ def _mixture_refinement(R, t, z, L, Rr, vl, vr, prod, threshold, s_pair, max_sca
     return R, t, z
 
 
-def _critical_checks(R, t, z, inl, std, cond, pool, L, Rr, vl, vr, prod, threshold, max_std):
+def _critical_checks(R, t, z, inl, std, cond, pool, L, Rr, vl, vr, prod, threshold, max_std, known_scale=False):
     """Near a critical surface: a second interpretation, or an error flatter than its linear model.
 
     1. The best other pose of the search (:func:`_second_interpretation`)
        is a second interpretation when its squared errors on the inliers,
        ``S'``, lie within the ``95 %`` likelihood confidence region of the
        pose, ``S' <= S (1 + 5 / (m - 5) F(5, m - 5; 0.95))`` (Bates & Watts
-       1988, section 2.3 / Draper & Smith): the inliers do not tell the two
-       apart.  When ``S' < S`` the search picked the worse interpretation:
+       1988, section 2.3 / Draper & Smith), or, with the noise level given
+       (``known_scale``: ``z`` in its units), ``S' - S <= chi2(5; 0.95)`` when
+       that is larger (noise-free pairs of a plane: both of its two
+       interpretations fit exactly, ``S`` and ``S'`` at rounding level): the
+       inliers do not tell the two apart.  When ``S' < S`` the search picked the worse interpretation:
        ``S'``'s pose replaces it and the checks are made again from there.
     2. Otherwise, when the relative curvature along the flattest direction
        fails the test ``kappa sqrt(F(5, m - 5; 0.95)) > 1/2``
@@ -1201,7 +1204,10 @@ def _critical_checks(R, t, z, inl, std, cond, pool, L, Rr, vl, vr, prod, thresho
     for attempt in range(2):
         m = int(inl.sum())
         S = float(np.sum(z[inl] ** 2))
-        region = S + _likelihood_rise(S, m)
+        rise = _likelihood_rise(S, m)
+        if known_scale:               # z in units of the sigma given: the region is chi2's at least
+            rise = max(rise, _quantile("chi2", 0.95, _SAMPLE))
+        region = S + rise
         alt = _second_interpretation(R, t, inl, starts, L, Rr, vl, vr, max_std)
         kappa = direction = ext = None
         if alt is None or alt[2] > region:
