@@ -316,7 +316,7 @@ class SolveResult:
         """Successful endpoints whose original coordinates are real to ``real_tol``.
 
         Projective groups are compared after scaling to a real representative
-        (their patch is complex), see :meth:`real_representatives`.
+        (their patch is complex): each group is divided by its entry of largest modulus first.
         """
         Z = self.solutions_all
         nrm = np.maximum(np.linalg.norm(Z, axis=-1), 1e-300)

@@ -303,6 +303,9 @@ def total_degree_start_system(degrees, n, variables=None) -> StartSystem:
         Degrees of the target equations.
     n : int
         Number of working variables (the affine variables and ``h``, last).
+    variables : sequence of str, optional
+        Names of the working variables (those of the target's working system), kept on the
+        start system so that both print alike.
 
     Returns
     -------

@@ -584,6 +584,8 @@ def refine(homotopy, x, t=0.0, *, iterations: int = 3, mask=None, quality=None, 
     quality : ndarray (N or 1, T), optional
         Coefficients for the quality report instead of ``c(t)``.
     threads : int, optional
+    tol : float, default 1e-13
+        Newton stops once a correction (in the norm of the unit-norm point) is below this.
 
     Returns
     -------
