@@ -44,6 +44,11 @@ def total_degree_bezout_number(degrees) -> int:
     Returns
     -------
     int
+
+    Examples
+    --------
+    >>> total_degree_bezout_number([2, 2, 2, 2, 2, 1])    # the five-point system of Rev (16)
+    32
     """
     out = 1
     for d in degrees:
@@ -167,6 +172,13 @@ def best_grouping(system, max_variables: int = 9):
         The best partition (ties broken by fewer groups).
     bound : int
         Its m-homogeneous Bezout number.
+
+    Examples
+    --------
+    >>> from homotopy import parse_system
+    >>> f = parse_system(["x*y^2 - 1", "x*y^2 + x - 3"], "x, y")     # total degree: 3 * 3 = 9
+    >>> best_grouping(f)                                           # x and y apart: 4
+    ([(0,), (1,)], 4)
     """
     if any(g.projective for g in system.groups):
         raise ValueError("system: best_grouping searches affine systems only")

@@ -530,6 +530,13 @@ def homogenize(system: PolynomialSystem, mode: str = "multihomogeneous", rng=Non
     Returns
     -------
     WorkingSystem
+
+    Examples
+    --------
+    >>> from homotopy import parse_system
+    >>> ws = homogenize(parse_system(["x^2 + y - 3", "x*y - 2"], "x, y"))
+    >>> ws.n, [len(g) for g in ws.groups]          # x, y and the homogenising coordinate
+    (3, [3])
     """
     if mode not in MODES:
         raise ValueError(f"mode must be 'multihomogeneous' or 'total_degree', got {mode!r}")
@@ -652,7 +659,14 @@ def _working_plan(system, mode) -> _WorkingPlan:
 
 
 def random_patches(groups, n, rng) -> np.ndarray:
-    """Random complex patch rows, shape (n_groups, n), unit norm per group."""
+    """Random complex patch rows, shape (n_groups, n), unit norm per group.
+
+    Examples
+    --------
+    >>> A = random_patches([(0, 1), (2, 3, 4)], 5, np.random.default_rng(0))
+    >>> A.shape, np.allclose(np.linalg.norm(A, axis=1), 1.0), bool(A[0, 2:].any())
+    ((2, 5), True, False)
+    """
     A = np.zeros((len(groups), n), dtype=np.complex128)
     for g, idx in enumerate(groups):
         a = rng.standard_normal(len(idx)) + 1j * rng.standard_normal(len(idx))
@@ -661,7 +675,14 @@ def random_patches(groups, n, rng) -> np.ndarray:
 
 
 def random_gamma(rng) -> complex:
-    """A random point on the unit circle (the gamma trick)."""
+    """A random point on the unit circle (the gamma trick).
+
+    Examples
+    --------
+    >>> g = random_gamma(np.random.default_rng(0))
+    >>> bool(abs(abs(g) - 1.0) < 1e-15), g == random_gamma(np.random.default_rng(0))
+    (True, True)
+    """
     return complex(np.exp(2j * np.pi * rng.random()))
 
 

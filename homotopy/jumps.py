@@ -117,6 +117,14 @@ def find_jumps(points, nonsingular, groups, tol=1e-8):
     n_jumps : ndarray of int (N,)
         Per instance, the number of surplus paths (cluster size minus one,
         summed over clusters): a lower bound on the number of jumps.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> X = np.array([[[1.0, 1.0], [2.0, 2.0 + 1e-12], [1.0, 3.0]]])   # paths 0 and 1 coincide in P^1
+    >>> involved, n = find_jumps(X, np.ones((1, 3), dtype=bool), [(0, 1)])
+    >>> involved.tolist(), n.tolist()
+    ([[True, True, False]], [1])
     """
     labels = duplicate_clusters(points, nonsingular, groups, tol)
     involved = labels >= 0

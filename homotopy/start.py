@@ -139,6 +139,15 @@ def linear_product_start_system(degrees, groups, n, rng, variables=None) -> Star
     -------
     StartSystem
 
+    Examples
+    --------
+    >>> import numpy as np
+    >>> st = linear_product_start_system([[1, 1], [1, 1]], [(0, 1), (2, 3)], 4, np.random.default_rng(0))
+    >>> A = np.array([[1, 0.5, 0, 0], [0, 0, 1, -0.5]], dtype=complex)       # patches a_g . x_g = 1
+    >>> X = st.roots(A)
+    >>> len(X), bool(np.abs(st.system.evaluate(X)).max() < 1e-12)        # 2 = the bilinear bound
+    (2, True)
+
     Notes
     -----
     Everything that depends only on the degrees and groups (the expanded
@@ -310,6 +319,14 @@ def total_degree_start_system(degrees, n, variables=None) -> StartSystem:
     Returns
     -------
     StartSystem
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> st = total_degree_start_system([2, 3], 3)          # x^2 - h^2, y^3 - h^3
+    >>> X = st.roots(np.array([[0.0, 0.0, 1.0]], dtype=complex))          # h = 1
+    >>> len(X), bool(np.abs(st.system.evaluate(X)).max() < 1e-12)
+    (6, True)
     """
     degrees = tuple(int(d) for d in degrees)
     if len(degrees) != n - 1:
