@@ -104,9 +104,11 @@ class EndgameOptions:
         rejects, and the root from 1e-10).
     adaptive_loops : bool
         A loop or move that the double-precision tracker fails (its corrector stalls at the
-        rounding floor near a cluster of branches) is tracked again in double-double by the
-        compiled adaptive precision tracker before the path stops (Bates, Hauenstein, Sommese,
-        Wampler 2008, see :func:`homotopy.tracker.track_adaptive`). Default False: the first
+        rounding floor near a cluster of branches) is tracked again by the compiled adaptive
+        precision tracker before the path stops (Bates, Hauenstein, Sommese, Wampler 2008, see
+        :func:`homotopy.tracker.track_adaptive`): with the residuals in double-double and the
+        linear algebra in double (its ``mixed`` stage) while the Jacobian's condition allows,
+        in double-double beyond. Default False: the first
         pass of :func:`homotopy.solve` keeps to double precision, and its re-tracking passes
         (the paths it could not settle) turn this on.
     """

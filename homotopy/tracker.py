@@ -1021,7 +1021,7 @@ def _dd_parts(c, N, T, name):
 def track_adaptive(homotopy, x0, waypoints=(1.0, 0.0), options: TrackerOptions = DEFAULT, *,
                    coefficients=None, x0_lo=None, active=None, start_high: bool = False,
                    track: bool = True, final_tol: float = 1e-11, sigma1: float = 1.0, sigma2: float = 1.0,
-                   refine_iterations: int = 8, threads=None) -> AdaptiveState:
+                   refine_iterations: int = 8, threads=None, mixed: bool = False) -> AdaptiveState:
     """Track paths with adaptive precision: double, and double-double where it is not enough.
 
     One path at a time in the compiled core (GIL released, paths spread over
@@ -1077,6 +1077,22 @@ def track_adaptive(homotopy, x0, waypoints=(1.0, 0.0), options: TrackerOptions =
     refine_iterations : int
         Newton iterations at the end (0: the quality alone; negative: neither).
     threads : int, optional
+    mixed : bool
+        Between double and double-double, a mixed stage: the point, the Jacobian, its LU and
+        the predictor in double, the residuals of the corrections in double-double (iterative
+        refinement), while criterion
+
+        * M: ``n u ||J^-1|| (||J|| + Psi) 10^sigma1 * ||J^-1|| ||J|| < 1``
+
+        holds in double (the predicted point's rounding stays inside the region of quadratic
+        convergence of Newton, about ``1 / cond`` wide); criterion B then takes the unit
+        roundoff of double-double.  With ``start_high`` the path starts in the mixed stage;
+        ``t_switch`` is where it left double.  Its end point is refined in double-double
+        (``bits`` 106); without refinement (``refine_iterations < 0``) a path that ends in the
+        mixed stage has ``bits`` 53.  ``high_steps`` does not count its steps.  The Cauchy endgame's loops
+        and moves in adaptive precision use it (a step near a singular root of Jacobian
+        condition ~1e6 costs a double step and two double-double evaluations of ``H``, not a
+        double-double step).  Default False.
 
     Returns
     -------
@@ -1086,6 +1102,8 @@ def track_adaptive(homotopy, x0, waypoints=(1.0, 0.0), options: TrackerOptions =
     ----------
     D.J. Bates, J.D. Hauenstein, A.J. Sommese and C.W. Wampler, "Adaptive
     multiprecision path tracking", SIAM J. Numer. Anal. 46(2):722-746, 2008.
+    C.B. Moler, "Iterative refinement in floating point", J. ACM 14(2):316-321, 1967
+    (the mixed stage).
     Y. Hida, X.S. Li and D.H. Bailey, "Algorithms for quad-double precision
     floating point arithmetic", Proc. 15th IEEE Symposium on Computer
     Arithmetic (ARITH-15), 2001.
@@ -1130,6 +1148,7 @@ def track_adaptive(homotopy, x0, waypoints=(1.0, 0.0), options: TrackerOptions =
     amp = _core_ext.AmpSettings()
     amp.sigma1, amp.sigma2, amp.final_tol = float(sigma1), float(sigma2), float(final_tol)
     amp.start_high, amp.track, amp.refine_iterations = bool(start_high), bool(track), int(refine_iterations)
+    amp.mixed = bool(mixed)
     ints = np.zeros((N, P, 5), dtype=np.int32)
     floats = np.full((N, P, 8), np.inf)
     floats[..., :2] = np.nan

@@ -34,21 +34,25 @@ inline double approx(dd a) { return a.hi; }
 struct PathRun {
     int seg = 0, accepted = 0, rejected = 0, high_steps = 0;
     double tau = 0.0, h = 0.0, prev_len = 0.0;
+    double h_ok = 0.0;  // the step proposed after the last accepted one
     int32_t code = TRACKING;
-    bool high = false;
+    int stage = 0;      // DOUBLE, MIXED or HIGH (never back)
     cx t_switch{NAN, NAN};
     cdd* x = nullptr;   // the current point (n), storage of the worker
 };
 
 enum Outcome { DONE, SWITCH, STOP };
+enum Stage { DOUBLE, MIXED, HIGH };
 
 template <class C>
 class Engine {
    public:
-    Engine(const Program& P, const Settings& s, const AmpSettings& a)
-        : P_(P), s_(s), a_(a), n_(P.n), T_(P.n_terms), x_(n_), X_(n_ * L), S_(P.n_basis * L), mv_(P.n_basis),
-          c0_(T_), c1_(T_), ct_(T_), H_(n_), rhs_(n_), xp_(n_), xq_(n_), d1_(n_), d2_(n_), v_(n_), J_(n_ * n_),
-          inv_(n_), y_(n_), perm_(n_), probe_(n_) {
+    // mixed (double engines only): the residuals of the corrections in double-double
+    Engine(const Program& P, const Settings& s, const AmpSettings& a, bool mixed = false)
+        : P_(P), s_(s), a_(a), n_(P.n), T_(P.n_terms), mixed_(mixed && !high()), x_(n_), X_(n_ * L),
+          S_(P.n_basis * L), mv_(P.n_basis), c0_(T_), c1_(T_), ct_(T_), H_(n_), rhs_(n_), xp_(n_), xq_(n_), d1_(n_),
+          d2_(n_), v_(n_), J_(n_ * n_), inv_(n_), y_(n_), perm_(n_), probe_(n_), cd_(mixed_ ? T_ : 0),
+          xd_(mixed_ ? n_ : 0), vd_(mixed_ ? n_ : 0), mvd_(mixed_ ? P.n_basis : 0), Hd_(mixed_ ? n_ : 0) {
         // a fixed unit vector for the estimate of ||J^-1|| (no special direction)
         for (int j = 0; j < n_; ++j)
             probe_[j] = cx(std::cos(2.4 * j + 0.3), std::sin(1.7 * j + 0.9)) * (1.0 / std::sqrt(double(n_)));
@@ -77,7 +81,7 @@ class Engine {
             const C t0 = C(wp[r.seg]), dt = C(wp[r.seg + 1]) - C(wp[r.seg]);
             const double len = abs(wp[r.seg + 1] - wp[r.seg]);
             if (r.tau == 0.0 && r.prev_len != len) {
-                if (r.prev_len > 0.0) r.h = std::min(s_.max_step, r.h * r.prev_len / len);
+                if (r.prev_len > 0.0) r.h = r.h_ok = std::min(s_.max_step, r.h * r.prev_len / len);
                 r.prev_len = len;
             }
             // Taylor coefficients at the current point (fresh Jacobian, orthogonal patches)
@@ -89,15 +93,20 @@ class Engine {
             if (!lu_factor()) return give_up(r, FAILED);
             taylor();
             // prediction
-            const bool last = r.h >= 1.0 - r.tau;
+            // a step that would leave a sliver of the segment (below 2^-30 of the step: the rescaling
+            // by the lengths of equal chords, which differ in their last bits, leaves 1e-16) takes
+            // the rest: the sliver's own step would set the next step size to its ~1e-16
+            const bool last = r.h >= 1.0 - r.tau || 1.0 - r.tau - r.h <= 0x1p-30 * r.h;
             const double hh = last ? 1.0 - r.tau : r.h;
             const C tn = last ? C(wp[r.seg + 1]) : t0 + C(r.tau + hh) * dt;
             predict(hh);
             normalize(xp_.data());
             for (int j = 0; j < n_; ++j) v_[j] = conj(xp_[j]);
             coefficients(job, tn, ct_.data());
+            if (mixed_) coefficients_dd(job, r, hh, last);
             // correction: Newton, then a chord step with the same LU
             eval_HJ(P_, ct_.data(), xp_.data(), v_.data(), mv_.data(), H_.data(), J_.data());
+            if (mixed_) residual_dd(xp_.data());
             const double psi = eval_bound(ct_.data());
             const double fro = frobenius();
             const bool ok = lu_factor();
@@ -105,15 +114,22 @@ class Engine {
             lu_solve(d1_.data());
             const double r1 = group_norm_max(d1_.data());
             for (int j = 0; j < n_; ++j) xq_[j] = xp_[j] + d1_[j];
-            eval_H(P_, ct_.data(), xq_.data(), v_.data(), mv_.data(), H_.data());
+            if (mixed_)
+                residual_dd(xq_.data());
+            else
+                eval_H(P_, ct_.data(), xq_.data(), v_.data(), mv_.data(), H_.data());
             for (int j = 0; j < n_; ++j) d2_[j] = -H_[j];
             lu_solve(d2_.data());
             const double r2 = group_norm_max(d2_.data());
             // AMP criteria A and B at the corrector point
             if (!high() && ok) {
                 const double inv = inverse_estimate(), u = unit_roundoff<C>();
-                const bool crit_a = n_ * u * inv * (fro + psi) * std::pow(10.0, a_.sigma1) < 1.0;
-                const bool crit_b = u * inv * psi * std::pow(10.0, a_.sigma2) <= s_.newton_tol;
+                const double a_lhs = n_ * u * inv * (fro + psi) * std::pow(10.0, a_.sigma1);
+                // mixed: criterion M (amp.hpp) for the double linear algebra; the rounding of the
+                // residuals, and so criterion B's u, is that of double-double
+                const bool crit_a = a_lhs < 1.0 && (!mixed_ || a_lhs * inv * fro < 1.0);
+                const double ur = mixed_ ? unit_roundoff<cdd>() : u;
+                const bool crit_b = ur * inv * psi * std::pow(10.0, a_.sigma2) <= s_.newton_tol;
                 if (!(crit_a && crit_b)) return switch_up(r);
             }
             const bool accept = ok && std::isfinite(r1) && r1 <= s_.max_correction && std::isfinite(r2) &&
@@ -126,6 +142,7 @@ class Engine {
                 r.tau = last ? 1.0 : r.tau + hh;
                 r.h = last ? std::min(r.h, hh * ideal) : hh * std::min(std::max(ideal, s_.min_shrink), s_.growth);
                 r.h = std::min(r.h, s_.max_step);
+                r.h_ok = r.h;
                 if (r.tau >= 1.0) {
                     if (job.x_waypoints)
                         for (int j = 0; j < n_; ++j) job.x_waypoints[(r.seg + 1) * n_ + j] = hi(x_[j]);
@@ -137,6 +154,7 @@ class Engine {
                 const double fac = std::isfinite(r1) ? ideal : s_.shrink;
                 r.h = hh * std::min(std::max(fac, s_.min_shrink), s_.shrink);
                 if (r.h < s_.min_step) {
+                    if (a_.mixed) r.h = r.h_ok;    // the next stage takes over with the last good step
                     if (!high()) return switch_up(r);
                     r.code = MIN_STEP_SIZE;
                     save(r);
@@ -204,10 +222,31 @@ class Engine {
     const Settings& s_;
     const AmpSettings& a_;
     const int n_, T_;
+    const bool mixed_;
     std::vector<C> x_, X_, S_, mv_, c0_, c1_, ct_, H_, rhs_, xp_, xq_, d1_, d2_, v_, J_, inv_, y_;
     std::vector<int> perm_;
     std::vector<cx> probe_;
     std::vector<double> psi_factor_;
+    std::vector<cdd> cd_, xd_, vd_, mvd_, Hd_;   // the mixed stage's coefficients, point, patch, monomials, H
+
+    // the coefficients at the step's end point t in double-double (cd_), t computed as the
+    // double-double engine computes it
+    void coefficients_dd(const AmpJob& job, const PathRun& r, double hh, bool last) {
+        const cx* wp = job.waypoints;
+        const cdd t0(wp[r.seg]), t1(wp[r.seg + 1]);
+        const cdd t = last ? t1 : t0 + cdd(r.tau + hh) * (t1 - t0);
+        for (int q = 0; q < T_; ++q) cd_[q] = cdd(job.a_hi[q], job.a_lo[q]) + t * cdd(job.d_hi[q], job.d_lo[q]);
+    }
+
+    // H at the point x (its patch v_ = conj(x)) evaluated in double-double, rounded into H_
+    void residual_dd(const C* x) {
+        for (int j = 0; j < n_; ++j) {
+            xd_[j] = cdd(hi(x[j]), lo(x[j]));
+            vd_[j] = cdd(hi(v_[j]), lo(v_[j]));
+        }
+        eval_H(P_, cd_.data(), xd_.data(), vd_.data(), mvd_.data(), Hd_.data());
+        for (int j = 0; j < n_; ++j) H_[j] = hi(Hd_[j]);
+    }
 
     static constexpr bool high() { return sizeof(C) > sizeof(cx); }
 
@@ -375,68 +414,75 @@ void write_state(const AmpJob& job, const PathRun& r, const Program& P) {
     I[A_ACCEPTED] = r.accepted;
     I[A_REJECTED] = r.rejected;
     I[A_HIGH_STEPS] = r.high_steps;
-    I[A_BITS] = r.high ? 106 : 53;
+    I[A_BITS] = r.stage == HIGH ? 106 : 53;
     job.floats[A_SWITCH_RE] = r.t_switch.re;
     job.floats[A_SWITCH_IM] = r.t_switch.im;
     job.floats[A_TAU] = r.tau;
 }
 
-// One path's life: double while the criteria allow, then double-double.
-void run_path(Engine<cx>& lo_e, Engine<cdd>& hi_e, const AmpSettings& a, const Settings& s, const AmpJob& job,
-              const Program& P, cdd* x) {
-    PathRun r;
-    r.x = x;
-    r.h = s.initial_step;
-    bool finite = true;
-    for (int j = 0; j < P.n; ++j) {
-        r.x[j] = cdd(job.x[j], job.x_lo[j]);
-        finite = finite && is_finite(job.x[j]) && is_finite(job.x_lo[j]);
-    }
-    double* f = job.floats;
-    std::fill(f, f + A_N_FLOATS, INFINITY);
-    auto go_high = [&](cx t) {
-        if (r.high) return;
-        r.high = true;
-        r.t_switch = t;
-    };
-    const cx* wp = job.waypoints;
-    if (!finite) {
-        r.code = FAILED;
-    } else {
-        if (a.start_high) go_high(wp[0]);
-        if (a.track) {
-            Outcome o = r.high ? STOP : lo_e.track(job, r);
-            if (o == SWITCH || (o == STOP && r.high)) {
-                go_high(wp[r.seg] + r.tau * (wp[std::min(r.seg + 1, job.n_segments)] - wp[r.seg]));
-                o = hi_e.track(job, r);
-            }
-            if (o == DONE) r.code = REACHED;
-        } else {
-            r.code = REACHED;
-            r.seg = job.n_segments - 1;
-            r.tau = 1.0;
-        }
-        if (r.code == REACHED && a.refine_iterations >= 0) {
-            if (r.high || !lo_e.refine_and_report(job, r, true)) {
-                go_high(wp[job.n_segments]);
-                hi_e.refine_and_report(job, r, false);
-            }
-        }
-    }
-    write_state(job, r, P);
-}
-
 }  // namespace
 
+// A path's engines, each allocated once: double, the mixed stage (AmpSettings::mixed), double-double.
 struct AmpPathRunner::Impl {
     const Program& P;
     const Settings s;
     const AmpSettings a;
-    Engine<cx> lo;
+    Engine<cx> lo, mid;
     Engine<cdd> hi;
     std::vector<cdd> x;
     Impl(const Program& P0, const Settings& s0, const AmpSettings& a0)
-        : P(P0), s(s0), a(a0), lo(P0, s, a), hi(P0, s, a), x(P0.n) {}
+        : P(P0), s(s0), a(a0), lo(P0, s, a), mid(P0, s, a, a.mixed), hi(P0, s, a), x(P0.n) {}
+
+    // One path's life: double while the criteria allow; then, with a.mixed, double with the
+    // residuals in double-double while criterion M holds; then double-double.
+    void run(const AmpJob& job) {
+        PathRun r;
+        r.x = x.data();
+        r.h = r.h_ok = s.initial_step;
+        bool finite = true;
+        for (int j = 0; j < P.n; ++j) {
+            r.x[j] = cdd(job.x[j], job.x_lo[j]);
+            finite = finite && is_finite(job.x[j]) && is_finite(job.x_lo[j]);
+        }
+        double* f = job.floats;
+        std::fill(f, f + A_N_FLOATS, INFINITY);
+        auto raise = [&](int stage, cx t) {   // t_switch: where the path left double
+            if (r.stage == DOUBLE) r.t_switch = t;
+            r.stage = std::max(r.stage, stage);
+        };
+        const int up = a.mixed ? MIXED : HIGH;   // the stage after double
+        const cx* wp = job.waypoints;
+        if (!finite) {
+            r.code = FAILED;
+        } else {
+            if (a.start_high) raise(up, wp[0]);
+            if (a.track) {
+                auto here = [&] { return wp[r.seg] + r.tau * (wp[std::min(r.seg + 1, job.n_segments)] - wp[r.seg]); };
+                Outcome o = r.stage == DOUBLE ? lo.track(job, r) : SWITCH;
+                if (o == SWITCH && r.stage <= MIXED && a.mixed) {
+                    raise(MIXED, here());
+                    o = mid.track(job, r);
+                }
+                if (o == SWITCH) {
+                    raise(HIGH, here());
+                    o = hi.track(job, r);
+                }
+                if (o == DONE) r.code = REACHED;
+            } else {
+                r.code = REACHED;
+                r.seg = job.n_segments - 1;
+                r.tau = 1.0;
+            }
+            // the mixed stage's point is a double: refined in double-double
+            if (r.code == REACHED && a.refine_iterations >= 0) {
+                if (r.stage != DOUBLE || !lo.refine_and_report(job, r, true)) {
+                    raise(HIGH, wp[job.n_segments]);
+                    hi.refine_and_report(job, r, false);
+                }
+            }
+        }
+        write_state(job, r, P);
+    }
 };
 
 AmpPathRunner::AmpPathRunner(const Program& P, const Settings& s, const AmpSettings& a)
@@ -444,20 +490,14 @@ AmpPathRunner::AmpPathRunner(const Program& P, const Settings& s, const AmpSetti
 
 AmpPathRunner::~AmpPathRunner() = default;
 
-void AmpPathRunner::run(const AmpJob& job) { run_path(impl_->lo, impl_->hi, impl_->a, impl_->s, job, impl_->P, impl_->x.data()); }
+void AmpPathRunner::run(const AmpJob& job) { impl_->run(job); }
 
 void run_amp(const Program& P, const Settings& s, const AmpSettings& a, AmpJob* jobs, int n_jobs, int threads) {
     const int workers = std::max(1, std::min(threads, n_jobs));
-    std::vector<std::unique_ptr<Engine<cx>>> lo(workers);
-    std::vector<std::unique_ptr<Engine<cdd>>> hi(workers);
-    std::vector<std::vector<cdd>> x(workers);
+    std::vector<std::unique_ptr<AmpPathRunner>> runners(workers);   // per worker, made at its first job
     parallel_for(n_jobs, workers, [&](int k, int w) {
-        if (!lo[w]) {   // each worker's engines and point, allocated once
-            lo[w] = std::make_unique<Engine<cx>>(P, s, a);
-            hi[w] = std::make_unique<Engine<cdd>>(P, s, a);
-            x[w].resize(P.n);
-        }
-        run_path(*lo[w], *hi[w], a, s, jobs[k], P, x[w].data());
+        if (!runners[w]) runners[w] = std::make_unique<AmpPathRunner>(P, s, a);
+        runners[w]->run(jobs[k]);
     });
 }
 

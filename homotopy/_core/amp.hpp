@@ -22,6 +22,24 @@
 // runs in double while A and B hold and switches to double-double (for good: no
 // switching back) when one fails, when the double step size falls below min_step or
 // its LU fails; at the end, C decides whether the refinement runs in double-double.
+// With `mixed`, a path leaving double goes first to a mixed stage: the point, the Jacobian,
+// its LU and the Taylor predictor in double, the residuals H of the two corrections evaluated
+// in double-double (coefficients c(t) included): iterative refinement with the residual in the
+// higher precision (Moler 1967), so a correction is resolved down to the rounding of its
+// residual in double-double (criterion B with u of double-double).  The linear algebra in
+// double must be accurate on a finer scale than criterion A's: the Taylor coefficients carry
+// the solves' relative error e = n u ||J^-1|| (||J|| + Psi) (A asks e 10^sigma1 < 1), and so
+// does the predicted point, while Newton from it converges quadratically only within about
+// 1 / cond of the path (cond = ||J^-1|| ||J||, ||x|| = 1); hence
+//   M (mixed stage):     n u ||J^-1|| (||J|| + Psi) 10^sigma1 * ||J^-1|| ||J|| < 1.
+// Where M (or A) fails, a step falls below min_step or an LU fails, the path goes to
+// double-double for good; an end point of the mixed stage is refined in double-double.  With
+// `mixed`, a stage that gives up on a step below min_step hands over the step size of its
+// last accepted step (not the one below min_step, from which the next stage would have to
+// grow back).  The stage is for loops
+// near a singular root (Jacobian condition 1e6, say), where the double corrector stalls at eps
+// times the condition, above newton_tol, but double linear algebra is accurate: a step costs a
+// double step and two double-double evaluations of H instead of a double-double step.
 // ||J^-1|| is estimated during tracking by one solve with a fixed unit vector (a lower
 // bound, within a small factor of the 2-norm for all but contrived right-hand sides)
 // and at the end by the Frobenius norm from n solves.
@@ -43,7 +61,8 @@ struct AmpSettings {
     double sigma1 = 1.0;       // safety digits of criterion A
     double sigma2 = 1.0;       // safety digits of criteria B and C
     double final_tol = 1e-11;  // accuracy wanted at the end (criterion C)
-    bool start_high = false;   // track in double-double from the start
+    bool start_high = false;   // track in double-double (with `mixed`: the mixed stage) from the start
+    bool mixed = false;        // between double and double-double, the mixed stage (see above)
     bool track = true;         // false: only refinement and quality at the last waypoint
     int refine_iterations = 8;
     double refine_tol_high = 1e-28;   // Newton correction at rounding level in double-double

@@ -112,6 +112,7 @@ void register_amp(nb::module_& m) {
         .def_rw("sigma2", &AmpSettings::sigma2)
         .def_rw("final_tol", &AmpSettings::final_tol)
         .def_rw("start_high", &AmpSettings::start_high)
+        .def_rw("mixed", &AmpSettings::mixed)
         .def_rw("track", &AmpSettings::track)
         .def_rw("refine_iterations", &AmpSettings::refine_iterations)
         .def_rw("refine_tol_high", &AmpSettings::refine_tol_high);

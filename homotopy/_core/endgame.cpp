@@ -15,21 +15,9 @@ namespace {
 
 constexpr double kTwoPi = 6.283185307179586;   // 2 pi, rounded as numpy's 2 * np.pi
 
-// a / b by Smith's algorithm (the complex division of numpy, so that the test reference in
-// numpy computes the same charts to the last bit); b = 0 gives infinities or NaNs.
-cx quotient(cx a, cx b) {
-    const double br = std::fabs(b.re), bi = std::fabs(b.im);
-    if (br >= bi) {
-        if (br == 0.0) return {a.re / br, a.im / br};
-        const double rat = b.im / b.re, scl = 1.0 / (b.re + b.im * rat);
-        return {(a.re + a.im * rat) * scl, (a.im - a.re * rat) * scl};
-    }
-    const double rat = b.re / b.im, scl = 1.0 / (b.im + b.re * rat);
-    return {(a.re * rat + a.im) * scl, (a.im * rat - a.re) * scl};
-}
-
 // Every group of x scaled so that its patch value sum_j A[g * n + j] x_j (summed in the
-// order of the group's variables) is 1.
+// order of the group's variables) is 1: times the inverse of that value (s = 0 gives
+// infinities or NaNs).
 void to_chart(const Program& P, const cx* A, cx* x) {
     for (int g = 0; g < P.n_groups; ++g) {
         cx s;
@@ -37,7 +25,8 @@ void to_chart(const Program& P, const cx* A, cx* x) {
             const int j = P.group_idx[p];
             s = s + x[j] * A[g * P.n + j];
         }
-        for (int p = P.group_ptr[g]; p < P.group_ptr[g + 1]; ++p) x[P.group_idx[p]] = quotient(x[P.group_idx[p]], s);
+        const cx inv = inverse(s);
+        for (int p = P.group_ptr[g]; p < P.group_ptr[g + 1]; ++p) x[P.group_idx[p]] = x[P.group_idx[p]] * inv;
     }
 }
 
@@ -83,7 +72,7 @@ class CauchySource final : public JobSource {
         : P_(P), st_(st), e_(e), b_(b), todo_(todo), counter_(counter), n_(P.n), K_(e.samples), slots_(n_slots),
           mem_(static_cast<size_t>(n_slots) * ((5 + K_ + 1 + static_cast<size_t>(e.max_winding) * K_) * n_ + K_ + 1)),
           circle_(K_ + 1), ready_(n_slots),
-          free_(n_slots), newest_(n_), zeros_(e.adaptive ? P.n_terms : 0), lo_(e.adaptive ? P.n : 0) {
+          free_(n_slots), newest_(n_), coef_(n_), zeros_(e.adaptive ? P.n_terms : 0), lo_(e.adaptive ? P.n : 0) {
         cx* m = mem_.data();
         for (int i = 0; i < n_slots; ++i) {
             Slot& s = slots_[i];
@@ -141,7 +130,7 @@ class CauchySource final : public JobSource {
     std::vector<Slot> slots_;
     std::vector<cx> mem_, circle_;
     std::vector<int> ready_, free_;   // a ring of slots with a job to run; a stack of free slots
-    std::vector<cx> newest_;
+    std::vector<cx> newest_, coef_;   // the round's estimate; a Laurent coefficient (principal)
     int head_ = 0, n_ready_ = 0, n_free_ = 0;
     bool drained_ = false;
     // the adaptive fallback: its engines (made at the first failure), zero low parts of the
@@ -157,6 +146,7 @@ class CauchySource final : public JobSource {
         if (!amp_) {
             AmpSettings a;
             a.start_high = true;          // double precision has just failed here
+            a.mixed = true;               // residuals in double-double first (amp.hpp)
             a.refine_iterations = -1;     // no refinement: a loop's samples are points on the path
             amp_ = std::make_unique<AmpPathRunner>(P_, st_, a);
         }
@@ -215,11 +205,10 @@ class CauchySource final : public JobSource {
         s.live = true;
         s.has_prev = false;
         s.r = b_.radius0[k];
-        cx* out = b_.x + k * n_;           // the estimate so far (the chart of x0)
-        std::copy(b_.x0 + k * n_, b_.x0 + (k + 1) * n_, s.est);
-        to_chart(P_, patches(s), s.est);
-        std::copy(s.est, s.est + n_, out);
-        std::copy(s.est, s.est + n_, s.pos);   // the current point (here: at t = r)
+        // the estimate so far and the current point (at t = r): the chart of x0, which
+        // cauchy_endgame has written to the output
+        std::copy(b_.x + k * n_, b_.x + (k + 1) * n_, s.est);
+        std::copy(s.est, s.est + n_, s.pos);
         b_.radius[k] = s.r;
         start_round(sl);
     }
@@ -328,19 +317,21 @@ class CauchySource final : public JobSource {
     // 2 pi j / (c K) in s), relative to 1 + ||estimate|| (newest_).  The limit of a cycle is
     // analytic in s, so this is its samples' error; loops that enclose other branch points
     // (a cluster of roots) give the mean of the cluster and a principal part above that.
-    double principal(const Slot& s) const {
+    // (The sums over the samples run per coordinate in the samples' order, each twiddle
+    // factor computed once.)
+    double principal(const Slot& s) {
         const int M = s.loops * K_;
         double best = 0.0;
         for (int m = 1; m <= 2; ++m) {
-            double sq = 0.0;
-            for (int j = 0; j < n_; ++j) {
-                cx acc;
-                for (int q = 0; q < M; ++q) {
-                    const double th = kTwoPi * m * static_cast<double>(q + 1) / M;
-                    acc = acc + s.all[static_cast<size_t>(q) * n_ + j] * cx(std::cos(th), std::sin(th));
-                }
-                sq += norm2(acc);
+            std::fill(coef_.begin(), coef_.end(), cx());
+            for (int q = 0; q < M; ++q) {
+                const double th = kTwoPi * m * static_cast<double>(q + 1) / M;
+                const cx w(std::cos(th), std::sin(th));
+                const cx* xq = s.all + static_cast<size_t>(q) * n_;
+                for (int j = 0; j < n_; ++j) coef_[j] = coef_[j] + xq[j] * w;
             }
+            double sq = 0.0;
+            for (int j = 0; j < n_; ++j) sq += norm2(coef_[j]);
             best = std::max(best, std::sqrt(sq) / M);
         }
         return best / (1.0 + norm(newest_.data(), n_));

@@ -15,8 +15,10 @@
 //      next round starts there, up to max_rounds rounds.
 // A path whose loop or move fails (the tracker did not reach the end) stops with what it has;
 // with `adaptive`, such a loop (chord by chord) or move is first tracked again by the adaptive
-// precision tracker (amp.hpp) in double-double: near a cluster of branches the double-precision
-// corrector stalls at its rounding floor (eps times the condition number) above newton_tol.
+// precision tracker (amp.hpp): near a cluster of branches the double-precision corrector stalls
+// at its rounding floor (eps times the condition number) above newton_tol; the AMP tracker runs
+// its mixed stage (residuals in double-double, linear algebra in double) while the condition
+// allows, and double-double beyond.
 // The outputs per path are those of homotopy.endgame.EndgameResult.
 //
 // Every worker thread runs one lane engine (track.hpp) fed by a source that keeps up to

@@ -13,7 +13,7 @@ import numpy as np
 
 from homotopy import SolverOptions, parse_system, solve
 from homotopy.endgame import EndgameOptions, _chart_patches, cauchy_endgame
-from homotopy.tracker import TrackCode, cauchy_endgame_paths, track_adaptive
+from homotopy.tracker import TrackCode, cauchy_endgame_paths, track_adaptive, track_waypoints
 
 from .test_engine import EPS
 
@@ -94,3 +94,43 @@ def test_a_genuine_triple_root_keeps_its_verdict():
     o = np.argsort(roots.real)
     assert mult[o].tolist() == [1, 3]
     assert abs(roots[o][1] - 1.0) <= EPS ** (1 / 3) * 64
+
+
+def _circle(r, K=12):
+    return r * np.exp(2j * np.pi * np.arange(K + 1) / K)
+
+
+def test_mixed_stage_tracks_loops_where_double_stalls_and_hands_over_beyond_criterion_m(monkeypatch):
+    # at t = 1e-9 the double root's Jacobian has condition ~2e6: the double corrector stalls
+    # (eps * 2e6 > newton_tol) while double linear algebra is accurate, and the mixed stage
+    # (residuals in double-double) tracks the loop alone, to the points double-double gives; at
+    # t = 1e-11 (condition ~3e7) criterion M fails and double-double takes over
+    h, x, act, tr = _paths_near_the_cluster(monkeypatch)
+    for r0, mixed_alone in ((1e-9, True), (1e-11, False)):
+        st = track_adaptive(h, x, [0.1, r0], tr, active=act, start_high=True)
+        w = _circle(r0)
+        d = track_waypoints(h, st.x, np.broadcast_to(w, st.x.shape[:2] + w.shape).copy(), tr, active=act)
+        assert (d.code[act] != TrackCode.REACHED).all()
+        m = track_adaptive(h, st.x, w, tr, active=act, start_high=True, mixed=True, refine_iterations=-1)
+        f = track_adaptive(h, st.x, w, tr, active=act, start_high=True, refine_iterations=-1)
+        assert (m.code[act] == TrackCode.REACHED).all() and (f.code[act] == TrackCode.REACHED).all()
+        assert (np.abs(m.x - f.x)[act] <= tr.newton_tol).all()
+        if mixed_alone:
+            assert (m.bits[act] == 53).all() and (m.high_steps[act] == 0).all()
+        else:
+            assert (m.bits[act] == 106).all() and (m.high_steps[act] > 0).all()
+
+
+def test_adaptive_tracker_takes_the_chords_of_a_circle_whole(monkeypatch):
+    # the chords of a circle have lengths equal up to their last bits, so a step carried over
+    # from one to the next (rescaled by the ratio of the lengths) can fall short of the chord's
+    # end by ~1e-16; that sliver, tracked as a step of its own, used to set the next step size
+    # to ~1e-16 and cost ~60 steps to grow back, at every chord (109 steps for this loop in the
+    # lane tracker, 16 here)
+    h, x, act, tr = _paths_near_the_cluster(monkeypatch)
+    st = track_adaptive(h, x, [0.1, 1e-4], tr, active=act)
+    w = _circle(1e-4)
+    for high in (False, True):
+        a = track_adaptive(h, st.x, w, tr, active=act, start_high=high, refine_iterations=-1)
+        assert (a.code[act] == TrackCode.REACHED).all()
+        assert ((a.accepted + a.rejected)[act] <= 2 * (len(w) - 1)).all()
