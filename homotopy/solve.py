@@ -503,20 +503,20 @@ def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None, ima
         E = ew(h, xs, eg, endgame, tracker, th, rs)
         steps = steps + E.steps
         done = _classify_limits(h, E, eg, ends, opts, infinity, quality, chart)
-        more, extra = _deeper_endgames(tw, ew, h, xs, rs, E, eg & E.converged & ~done, ends, endgame, tracker, opts,
-                                       infinity, quality, chart, deadline)
+        more, extra, where = _deeper_endgames(tw, ew, h, xs, rs, E, eg & E.converged & ~done, ends, endgame,
+                                              tracker, opts, infinity, quality, chart, deadline)
         done |= more
         steps = steps + extra
         if cycles is not None:             # where each singular verdict's endgame started
             upd = done & (ends["status"] == _SINGULAR)
-            ctx = dict(x=np.where(upd[..., None], xs, ctx["x"]), r=np.where(upd, rs, ctx["r"]),
-                       rad=np.where(upd, E.radius, ctx["rad"])) if ctx else \
-                dict(x=np.array(xs, copy=True), r=np.where(upd, rs, te), rad=np.where(upd, E.radius, te))
+            if ctx is None:
+                ctx = dict(x=np.array(xs, copy=True), r=np.full((N, P), te), rad=np.full((N, P), te))
+            ctx = {k: np.where(upd[..., None] if k == "x" else upd, where[k], v) for k, v in ctx.items()}
         open_ &= ~done
         eg &= ~done & (rs < te)           # deep starts that did not converge: again from t_e
     if ctx is not None:
-        steps = steps + _verify_cycles(h, ends, ctx, active, cycles, endgame, tracker, opts, infinity, quality,
-                                       chart, deadline)
+        steps = steps + _verify_cycles(tw, ew, h, ends, ctx, active, cycles, endgame, tracker, opts, infinity,
+                                       quality, chart, deadline)
     x, status, res, cond, winding = (ends[k] for k in ("x", "status", "res", "cond", "winding"))
     bad = reached1 & open_
     status[bad & (st.code == TrackCode.MIN_STEP_SIZE)] = _MIN_STEP
@@ -538,46 +538,73 @@ def _deeper_endgames(tw, ew, h, xs, rs, E, wrong, ends, endgame, tracker, opts, 
     the smaller circle still encloses a branch point other than ``t = 0`` (then they are the
     mean of the path over the circle, not its limit): near a root of multiplicity ``m`` split
     by rounding, or next to another root, a cycle of a larger winding number closes around both.
-    Each retry tracks the path from where its last endgame started (``xs`` at ``rs``) to
-    ``ratio**2`` times the radius where its estimates agreed, and runs the endgame there, while
-    that is not below ``endgame.deepest_start`` (:func:`_deepest_endgame`: lower with adaptive
-    loops); the verdicts go into ``ends``.  With adaptive loops, a path whose deepest converged
-    estimates were rejected only as the mean of a cluster (their samples' principal part, see
-    :func:`_classify_limits`) is judged on them without that test once no deeper circle is left:
-    where double-double loops cannot resolve a cluster, as in the jumps between the branches of
-    the 131-fold root of the Dayton-Zeng system dz1 at ``t ~ 1e-11`` (a principal part of 6e-6
-    growing like ``r**(-1/11)``, while the estimates stay at the root), its mean is the answer
-    the endgame has.  Returns the
-    paths with a verdict and the tracker steps spent.
+    Each retry (:func:`_endgame_deeper`) tracks the path from where its last endgame started
+    (``xs`` at ``rs``) to ``ratio**2`` times the radius where its estimates agreed, and runs the
+    endgame there, while that is not below ``endgame.deepest_start`` (:func:`_deepest_endgame`:
+    lower with adaptive loops); the verdicts go into ``ends``.  With adaptive loops, a path
+    whose deepest converged estimates were rejected only as the mean of a cluster (their
+    samples' principal part, see :func:`_classify_limits`) is judged on them without that test
+    once no deeper circle is left: where double-double loops cannot resolve a cluster, as in
+    the jumps between the branches of the 131-fold root of the Dayton-Zeng system dz1 at
+    ``t ~ 1e-11`` (a principal part of 6e-6 growing like ``r**(-1/11)``, while the estimates
+    stay at the root), its mean is the answer the endgame has.  Returns the paths with a
+    verdict, the tracker steps spent and where each path's deciding endgame started: a dict of
+    ``x`` (N, P, n) and ``r`` at its start and ``rad`` where its estimates agreed (``xs``,
+    ``rs`` and ``E.radius`` for the paths decided before).
     """
     N, P = wrong.shape
     got = np.zeros((N, P), dtype=bool)
     steps = np.zeros((N, P), dtype=np.int64)
     x, r = xs, np.broadcast_to(np.asarray(rs, dtype=float), (N, P))
+    where = dict(x=np.array(xs, copy=True), r=np.array(r, copy=True), rad=np.array(E.radius, copy=True))
     rd = E.radius * endgame.ratio ** 2
     floor = _deepest_endgame(endgame)
-    last, pend = E, wrong & _cluster_mean(E)      # the deepest converged estimates of a cluster's mean
+    # the deepest converged estimates of a cluster's mean, and where their endgame started
+    last, pend, last_at = E, wrong & _cluster_mean(E), (x, r)
     while not _past(deadline):
         go = wrong & (rd >= floor) & (rd < r)
         if not go.any():
             break
-        st = _move_inward(tw, h, x, r, np.where(go, rd, r), tracker, go, opts.threads, endgame.adaptive_loops)
-        steps = steps + st.accepted + st.rejected
-        go &= st.code == TrackCode.REACHED
-        if not go.any():
+        go, xg, E, done, spent = _endgame_deeper(tw, ew, h, x, r, rd, go, ends, endgame, tracker, opts, infinity,
+                                                 quality, chart)
+        steps = steps + spent
+        if E is None:
             break
-        E = ew(h, st.x, go, endgame, tracker, opts.threads, np.where(go, rd, r))
-        steps = steps + E.steps
-        done = _classify_limits(h, E, go, ends, opts, infinity, quality, chart)
         got |= done
-        x, r = np.where(go[..., None], st.x, x), np.where(go, rd, r)
+        x, r = np.where(go[..., None], xg, x), np.where(go, rd, r)
+        _at(where, done, x, r, E.radius)
         wrong = go & E.converged & ~done
         pend = (pend & ~(go & (done | E.converged))) | (wrong & _cluster_mean(E))
         last = _take(last, E, wrong)
+        last_at = (np.where(wrong[..., None], x, last_at[0]), np.where(wrong, r, last_at[1]))
         rd = E.radius * endgame.ratio ** 2
     if endgame.adaptive_loops and (pend & ~got).any():
-        got |= _classify_limits(h, last, pend & ~got, ends, opts, infinity, quality, chart, principal_tol=np.inf)
-    return got, steps
+        late = _classify_limits(h, last, pend & ~got, ends, opts, infinity, quality, chart, principal_tol=np.inf)
+        _at(where, late, *last_at, last.radius)
+        got |= late
+    return got, steps, where
+
+
+def _endgame_deeper(tw, ew, h, x, r, rd, go, ends, endgame, tracker, opts, infinity, quality, chart):
+    """One level deeper for the paths ``go``: from ``x`` at ``t = r`` to ``t = rd`` (N, P)
+    (:func:`_move_inward`), the endgame ``ew`` there and its verdicts (:func:`_classify_limits`,
+    into ``ends``).  Returns the paths that got there, the points there, the endgame's result
+    (None if no path got there), the paths with a verdict and the tracker steps spent."""
+    st = _move_inward(tw, h, x, r, np.where(go, rd, r), tracker, go, opts.threads, endgame.adaptive_loops)
+    steps = np.where(go, st.accepted + st.rejected, 0)
+    go = go & (st.code == TrackCode.REACHED)
+    if not go.any():
+        return go, st.x, None, go, steps
+    E = ew(h, st.x, go, endgame, tracker, opts.threads, np.where(go, rd, r))
+    done = _classify_limits(h, E, go, ends, opts, infinity, quality, chart)
+    return go, st.x, E, done, steps + E.steps
+
+
+def _at(where, mask, x, r, rad):
+    """``where`` (dict of x, r, rad) set to ``x``, ``r``, ``rad`` on the paths ``mask``, in place."""
+    where["x"][mask] = x[mask]
+    where["r"][mask] = r[mask]
+    where["rad"][mask] = rad[mask]
 
 
 def _cluster_mean(E):
@@ -622,7 +649,8 @@ def _deepest_endgame(endgame):
     return endgame.deepest_start * (endgame.ratio ** 4 if endgame.adaptive_loops else 1.0)
 
 
-def _verify_cycles(h, ends, ctx, active, cycles, endgame, tracker, opts, infinity, quality, chart, deadline):
+def _verify_cycles(tw, ew, h, ends, ctx, active, cycles, endgame, tracker, opts, infinity, quality, chart,
+                   deadline):
     """Singular verdicts of the paths ``active`` whose cycle is incomplete, judged again.
 
     A cycle of winding number ``c`` consists of ``c`` paths with the same limit; a singular end of
@@ -632,9 +660,11 @@ def _verify_cycles(h, ends, ctx, active, cycles, endgame, tracker, opts, infinit
     whose other paths failed is left to the repair; see
     :func:`~homotopy.cycles.incomplete_cycles`) came from loops that closed
     around a cluster of branches, e.g. a double root next to a simple one, and its limit is
-    their mean.  Its verdict is withdrawn, and its endgame runs again from ``ratio**2`` times the
-    radius where its estimates agreed, down to ``endgame.deepest_start * ratio**4`` (two levels
-    below the deepest double-precision start), with loops in adaptive precision
+    their mean.  Its verdict is withdrawn, and its endgame runs again (:func:`_endgame_deeper`,
+    with the tracker ``tw`` and the endgame ``ew`` of the pipeline) from ``ratio**2`` times the
+    radius where the estimates of the endgame that gave the verdict agreed (``ctx``: its start
+    ``x`` at ``r`` and that radius ``rad``), down to ``endgame.deepest_start * ratio**4`` (two
+    levels below the deepest double-precision start), with loops in adaptive precision
     (``EndgameOptions.adaptive_loops``: double-precision loops around such a cluster stall at
     the corrector's rounding floor); a limit from there is
     judged by :func:`_classify_limits` and counted again (a limit that is no root goes deeper
@@ -675,24 +705,14 @@ def _verify_cycles(h, ends, ctx, active, cycles, endgame, tracker, opts, infinit
         go = inc & (rd >= floor) & (rd < r)
         if not go.any() or _past(deadline):
             break
-        got, wrong = np.zeros((N, P), dtype=bool), np.zeros((N, P), dtype=bool)
-        nx, nr, nrd = x.copy(), r.copy(), rd.copy()
-        for a, b in sorted(set(zip(r[go].tolist(), rd[go].tolist())), reverse=True):
-            sel = go & (r == a) & (rd == b)
-            st = track_adaptive(h, x, [a, b], tracker, active=sel, threads=opts.threads)
-            steps += np.where(sel, st.accepted + st.rejected, 0)
-            sel &= st.code == TrackCode.REACHED
-            if not sel.any():
-                continue
-            E = _endgame_where_needed(h, st.x, sel, deep, tracker, opts.threads, np.where(sel, b, r))
-            steps += E.steps
-            done = _classify_limits(h, E, sel, ends, opts, infinity, quality, chart)
-            got |= done
-            wrong |= sel & E.converged & ~done   # a limit that is not a root: deeper still
-            nx = np.where(sel[..., None], st.x, nx)
-            nr, nrd = np.where(sel, b, nr), np.where(sel, E.radius * endgame.ratio ** 2, nrd)
-        x, r, rd = nx, nr, nrd
-        inc = wrong | incomplete(got)
+        go, xg, E, done, spent = _endgame_deeper(tw, ew, h, x, r, rd, go, ends, deep, tracker, opts, infinity,
+                                                 quality, chart)
+        steps += spent
+        if E is None:
+            break
+        wrong = go & E.converged & ~done         # a limit that is not a root: deeper still
+        x, r, rd = np.where(go[..., None], xg, x), np.where(go, rd, r), np.where(go, E.radius * endgame.ratio ** 2, rd)
+        inc = wrong | incomplete(done)
     return steps
 
 

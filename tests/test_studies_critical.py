@@ -57,9 +57,9 @@ def test_critical_five_point_instance_returns_the_multiple_root(monkeypatch):
     used = []
 
     def spy(*a, **kw):
-        got, steps = deeper(*a, **kw)
+        got, steps, where = deeper(*a, **kw)
         used.append(int(got.sum()))
-        return got, steps
+        return got, steps, where
 
     monkeypatch.setattr(solve_module, "_deeper_endgames", spy)
     k = critical_surfaces.KINDS.index("elliptic_cone")
