@@ -15,9 +15,24 @@ namespace {
 
 constexpr double kTwoPi = 6.283185307179586;   // 2 pi, rounded as numpy's 2 * np.pi
 
+// a / b by Smith's algorithm (scaled by the larger part of b: no overflow for tiny or huge
+// patch values; also numpy's complex division); b = 0 gives infinities or NaNs.  The chart
+// keeps this rounding: a product by hc::inverse instead moves the samples by an ulp, which
+// turns one borderline path of eco8 (two seeds) and of ku10 (one seed) from failed to at
+// infinity in studies/engine_benchmarks.
+cx quotient(cx a, cx b) {
+    const double br = std::fabs(b.re), bi = std::fabs(b.im);
+    if (br >= bi) {
+        if (br == 0.0) return {a.re / br, a.im / br};
+        const double rat = b.im / b.re, scl = 1.0 / (b.re + b.im * rat);
+        return {(a.re + a.im * rat) * scl, (a.im - a.re * rat) * scl};
+    }
+    const double rat = b.re / b.im, scl = 1.0 / (b.im + b.re * rat);
+    return {(a.re * rat + a.im) * scl, (a.im * rat - a.re) * scl};
+}
+
 // Every group of x scaled so that its patch value sum_j A[g * n + j] x_j (summed in the
-// order of the group's variables) is 1: times the inverse of that value (s = 0 gives
-// infinities or NaNs).
+// order of the group's variables) is 1.
 void to_chart(const Program& P, const cx* A, cx* x) {
     for (int g = 0; g < P.n_groups; ++g) {
         cx s;
@@ -25,8 +40,7 @@ void to_chart(const Program& P, const cx* A, cx* x) {
             const int j = P.group_idx[p];
             s = s + x[j] * A[g * P.n + j];
         }
-        const cx inv = inverse(s);
-        for (int p = P.group_ptr[g]; p < P.group_ptr[g + 1]; ++p) x[P.group_idx[p]] = x[P.group_idx[p]] * inv;
+        for (int p = P.group_ptr[g]; p < P.group_ptr[g + 1]; ++p) x[P.group_idx[p]] = quotient(x[P.group_idx[p]], s);
     }
 }
 

@@ -56,15 +56,8 @@ def _chart(X, groups, patches):
             x, a = X[..., j], A[:, g, j].reshape(lead)
             # the product by its real formula (numpy's complex product may fuse multiply-adds)
             s = s + (x.real * a.real - x.imag * a.imag) + 1j * (x.real * a.imag + x.imag * a.real)
-        # times the inverse of s as the compiled core computes it (hc::inverse, cx.hpp: scaled by
-        # the larger part), the product again by its real formula
-        m = np.maximum(np.abs(s.real), np.abs(s.imag))
-        r, i = s.real / m, s.imag / m
-        d = (r * r + i * i) * m
-        vr, vi = r / d, -i / d
         for j in idx:
-            x = X[..., j]
-            X[..., j] = (x.real * vr - x.imag * vi) + 1j * (x.real * vi + x.imag * vr)
+            X[..., j] = X[..., j] / s
     return X
 
 

@@ -16,10 +16,10 @@ import pytest
 
 from homotopy import parse_system, solve
 from homotopy.benchmarks import benchmark
-from homotopy.endgame import EndgameOptions, _chart_patches, cauchy_endgame, to_chart
+from homotopy.endgame import EndgameOptions, _chart_patches, cauchy_endgame
 from homotopy.tracker import DEFAULT, cauchy_endgame_paths
 
-from .reference_endgame import reference_cauchy
+from .reference_endgame import _chart, reference_cauchy
 from .test_engine import EPS
 
 _solve_module = importlib.import_module("homotopy.solve")
@@ -105,10 +105,15 @@ def test_inactive_paths_keep_their_chart_point_and_bad_arguments_raise(monkeypat
     h, x, active, o, to, radius = calls[0]
     none = np.zeros_like(active)
     E = cauchy_endgame(h, x, none, o, to, radius=radius)
-    # (the compiled chart multiplies by the inverse of the patch value, homotopy.endgame.to_chart
-    # divides: a few roundings apart, relative to each coordinate)
-    ref = to_chart(x, h.groups, _chart_patches(h))
-    assert (np.abs(E.x - ref) <= 8 * EPS * np.abs(ref)).all()
+    # to the rounding of the chart: each coordinate within a few ulps of x_j / (patch value), the
+    # patch value's own rounding relative to the sum of the moduli of its terms
+    A = _chart_patches(h)
+    ref = _chart(x, h.groups, A)
+    for g, idx in enumerate(h.groups):
+        idx = list(idx)
+        s = (x[..., idx] * A[:, g, idx][:, None]).sum(axis=-1, keepdims=True)
+        scale = (np.abs(x[..., idx]) * np.abs(A[:, g, idx][:, None])).sum(axis=-1, keepdims=True) / np.abs(s)
+        assert (np.abs(E.x[..., idx] - ref[..., idx]) <= 8 * EPS * scale * np.abs(ref[..., idx])).all()
     assert (E.winding == 0).all() and (E.steps == 0).all() and not E.converged.any()
     assert np.isinf(E.accuracy).all()
     A = _chart_patches(h)
