@@ -57,6 +57,7 @@ from .jumps import duplicate_clusters, duplicate_tolerance, find_jumps, projecti
 from .precision import PrecisionOptions, escalate
 from .result import STATUS_CODES, PathStatus, SolveResult
 from .start import linear_product_homotopy, normalize_to_patches, total_degree_start_system
+from .system import PolynomialSystem
 from .tracker import (CONSERVATIVE, DEFAULT, FAST, TrackCode, TrackerOptions, TrackState, refine,
                       track_adaptive, track_waypoints)
 
@@ -847,7 +848,7 @@ def _jumps(out, groups, options, symmetry):
 
 def solve_homotopy(h: StraightLineHomotopy, X0, *, options: SolverOptions = SolverOptions(),
                    rng=None, infinity=None, symmetry=None, quality=None, client=None, chart=None,
-                   expected=None, deadline=None):
+                   expected=None, deadline=None, _tracker=None):
     """Run the pipeline on a prepared homotopy over instances x paths.
 
     Parameters
@@ -898,6 +899,10 @@ def solve_homotopy(h: StraightLineHomotopy, X0, *, options: SolverOptions = Solv
     deadline : float, optional
         A ``time.perf_counter()`` value after which no work starts (default:
         ``options.time_limit`` seconds from now, if set).
+    _tracker : TrackerOptions, optional
+        Internal: the first pass's settings when the caller resolved them for another kind of
+        start (:func:`solve`: ``first_pass_tracker(options, start_system, ...)``); default
+        ``first_pass_tracker(options, "parameter")``.
 
     Returns
     -------
@@ -929,7 +934,8 @@ def solve_homotopy(h: StraightLineHomotopy, X0, *, options: SolverOptions = Solv
     if client is not None:
         from .distributed import PathBlocks
         spread = PathBlocks.of(client)
-    out = _pipeline(h, X0, None, first_pass_tracker(options, "parameter"), options.endgame,
+    tracker = first_pass_tracker(options, "parameter") if _tracker is None else _tracker
+    out = _pipeline(h, X0, None, tracker, options.endgame,
                     options, infinity, Q, image, spread, chart, deadline, cycles=(symmetry, None))
     out["retracked"] = np.zeros((N, P), dtype=bool)
     out["start"] = X0
@@ -1080,7 +1086,8 @@ def _mark_positive_dimensional(out, chart):
         out["status"][pos] = _POSITIVE_DIMENSIONAL
 
 
-def _result_from(out, i, ws, bounds, kind, seed, timings, certification=None, expected=None, original=None):
+def _result_from(out, i, ws, bounds, kind, seed, timings, certification=None, expected=None, original=None,
+                 duplicate_tol=SolverOptions.duplicate_tol):
     x = out["x"][i]
     if original is not None:            # ws.to_original of every instance at once (elementwise)
         sols = original[i].copy()
@@ -1098,7 +1105,7 @@ def _result_from(out, i, ws, bounds, kind, seed, timings, certification=None, ex
                        certification=certification, timings=timings,
                        projective_groups=proj, n_steps=int(out["work"][i]),
                        working_groups=tuple(tuple(g) for g in ws.groups) if ws is not None else (),
-                       expected=None if expected is None else int(expected))
+                       expected=None if expected is None else int(expected), duplicate_tol=float(duplicate_tol))
 
 
 def system_bounds(system) -> dict:
@@ -1127,31 +1134,6 @@ _BOUNDS: dict = {}
 def _precision_options(threads, check_successes) -> PrecisionOptions:
     """solve()'s escalation settings (frozen: one object per setting, not one per solve)."""
     return PrecisionOptions(threads=threads, check_successes=check_successes)
-
-
-def _with_first_pass_tracker(options, start_system, projective_only):
-    """``replace(options, tracker=first_pass_tracker(...))``, one object per options object and
-    kind (cached by identity: the default options of every solve make one)."""
-    key = (id(options), start_system, projective_only)
-    hit = _RESOLVED.get(key)
-    if hit is not None and hit[0] is options:
-        return hit[1]
-    try:                                  # equal options (frozen dataclasses): the same settings
-        by_value = (options, start_system, projective_only)
-        resolved = _RESOLVED.get(by_value)
-    except TypeError:                     # a field not hashable: no cache
-        by_value = resolved = None
-    if resolved is None:
-        resolved = replace(options, tracker=first_pass_tracker(options, start_system, projective_only))
-    if len(_RESOLVED) > 64:
-        _RESOLVED.clear()
-    _RESOLVED[key] = (options, resolved)
-    if by_value is not None:
-        _RESOLVED[by_value] = resolved
-    return resolved
-
-
-_RESOLVED: dict = {}
 
 
 def _check_system(system):
@@ -1265,14 +1247,15 @@ def solve(system, *, start_system: str = "multihomogeneous", seed=None,
     deadline = None if options.time_limit is None else t_start + options.time_limit
     if start_system not in MODES:
         raise ValueError(f"start_system must be 'multihomogeneous' or 'total_degree', got {start_system!r}")
+    if not isinstance(system, PolynomialSystem):
+        raise TypeError(f"system must be a PolynomialSystem (homotopy.parse_system makes one from text), "
+                        f"got {type(system).__name__}")
     if system.n_parameters:
         raise ValueError("system: has parameters; use parameter_homotopy or fix them")
     _check_system(system)
     rng = as_generator(seed)
     ws = homogenize(system, start_system, rng)
-    if options.tracker is None and first_pass_tracker(options, start_system, ws.infinity is None) is not \
-            first_pass_tracker(options, "parameter"):       # (else solve_homotopy picks the same)
-        options = _with_first_pass_tracker(options, start_system, ws.infinity is None)
+    tracker = first_pass_tracker(options, start_system, ws.infinity is None)
     n = ws.n
     if start_system == "total_degree":
         st = total_degree_start_system(ws.system.degrees, n, variables=ws.system.variables)
@@ -1281,15 +1264,17 @@ def solve(system, *, start_system: str = "multihomogeneous", seed=None,
         gamma = random_gamma(rng)
         h = StraightLineHomotopy(ws.system, st.system, ws.system.coefficients(),
                                  st.system.term_coefficients, gamma, A)
-    else:       # the same numbers as the four steps above with a linear-product start
+        if not np.isfinite(X0).all():          # (roots of unity: never)
+            raise RuntimeError("internal error: start roots are not finite")
+    else:       # the same numbers as the four steps above with a linear-product start (which
+        # checks that its roots are finite)
         h, X0, A, gamma = linear_product_homotopy(ws, rng)
-    # the start roots solve their linear systems exactly up to rounding (the start systems'
-    # tests check their residuals); a singular linear solve would show as non-finite roots
-    if not np.isfinite(X0).all():
-        raise RuntimeError("internal error: start roots are not finite")
+    if expected is not None and expected > len(X0):
+        raise ValueError(f"expected: {expected} solutions exceed the {len(X0)} paths of the {start_system} start "
+                         "system, which bound the isolated solutions counted with multiplicity")
     t_setup = time.perf_counter()
     out = solve_homotopy(h, X0[None], options=options, rng=rng, infinity=ws.infinity, client=client,
-                         chart=ws, expected=expected, deadline=deadline)
+                         chart=ws, expected=expected, deadline=deadline, _tracker=tracker)
     # the paths double precision did not resolve, again with adaptive precision (AMP criteria)
     # and the system's exact coefficients (homotopy.precision); the successes are checked only
     # where the double verdict was reached with rounded coefficients
@@ -1299,7 +1284,7 @@ def solve(system, *, start_system: str = "multihomogeneous", seed=None,
             prec = _precision_options(options.threads, check)
         except TypeError:                 # threads not hashable: PrecisionOptions and the tracker judge it
             prec = PrecisionOptions(threads=options.threads, check_successes=check)
-        out = escalate(h, out, ws.system, prec, infinity=ws.infinity)
+        out = escalate(h, out, ws.system, prec, infinity=ws.infinity, chart=ws)
     t_track = time.perf_counter()
     bounds = system_bounds(system)
     cert = None
@@ -1312,7 +1297,8 @@ def solve(system, *, start_system: str = "multihomogeneous", seed=None,
     timings = {"setup": t_setup - t_start, "track": t_track - t_setup,
                "total": time.perf_counter() - t_start}
     seed_rec = seed if not isinstance(seed, np.random.Generator) else None
-    return _result_from(out, 0, ws, bounds, start_system, seed_rec, timings, cert, expected)
+    return _result_from(out, 0, ws, bounds, start_system, seed_rec, timings, cert, expected,
+                        duplicate_tol=options.duplicate_tol)
 
 
 def parameter_homotopy(system, start_parameters, start_solutions, target_parameters, *,
@@ -1367,6 +1353,6 @@ def parameter_homotopy(system, start_parameters, start_solutions, target_paramet
     bounds = system_bounds(system)
     seed_rec = seed if not isinstance(seed, np.random.Generator) else None
     original = ws.to_original(out["x"])
-    res = [_result_from(out, i, ws, bounds, "parameter", seed_rec, timings, expected=expected, original=original)
-           for i in range(len(p1))]
+    res = [_result_from(out, i, ws, bounds, "parameter", seed_rec, timings, expected=expected, original=original,
+                        duplicate_tol=options.duplicate_tol) for i in range(len(p1))]
     return res[0] if single else res

@@ -134,3 +134,32 @@ def test_adaptive_tracker_takes_the_chords_of_a_circle_whole(monkeypatch):
         a = track_adaptive(h, st.x, w, tr, active=act, start_high=high, refine_iterations=-1)
         assert (a.code[act] == TrackCode.REACHED).all()
         assert ((a.accepted + a.rejected)[act] <= 2 * (len(w) - 1)).all()
+
+
+def test_close_simple_roots_are_two_solutions():
+    """x^2 - e^2 with e = 1e-7: two non-singular roots 2e-7 apart (closer than the 1e-6 by which
+    singular endpoints are merged) are two solutions of multiplicity 1, as solutions() lists them."""
+    e = 1e-7
+    r = solve(parse_system(f"x^2 - {e * e!r}", "x"), seed=0)
+    assert r.n_success == 2
+    roots = np.sort(r.distinct_solutions()[:, 0].real)
+    assert np.allclose(roots, [-e, e], rtol=1e-6, atol=0)
+    assert list(r.multiplicities()) == [1, 1]
+    assert len(r.distinct_solutions(only_nonsingular=True)) == len(r.solutions()) == 2
+
+
+def test_points_of_a_line_where_a_coordinate_vanishes_are_no_roots():
+    """x (x - 1) = x (y - 1) = 0: the line x = 0 and the point (1, 1).  The paths that end on the
+    line (x ~ 1e-28: tiny absolute residuals, relative residual 1) are not reported as successes
+    (the adaptive-precision re-tracking used to accept them, condition 1e120), and the line is
+    found positive-dimensional; an isolated quadruple root at the origin (x^2 = y^2 = 0), whose
+    neighbourhood has tiny unit-norm residuals too, is not."""
+    from homotopy import PathStatus
+    r = solve(parse_system("x*(x - 1); x*(y - 1)", "x, y"), seed=0)
+    names = np.array(r.status_names())
+    ok = names == PathStatus.SUCCESS.value
+    assert ok.sum() == 1 and np.allclose(r.solutions_all[ok][0], [1, 1], atol=1e-12)
+    assert (names == PathStatus.POSITIVE_DIMENSIONAL.value).sum() >= 1
+    q = solve(parse_system("x^2; y^2", "x, y"), seed=0)
+    assert list(q.multiplicities()) == [4]
+    assert PathStatus.POSITIVE_DIMENSIONAL.value not in q.status_names()
