@@ -446,6 +446,21 @@ def cauchy_endgame(homotopy, x, active, options: EndgameOptions = EndgameOptions
     Returns
     -------
     EndgameResult
+
+    Examples
+    --------
+    A double root: the path from the start root meets the other one at t = 0, and the loops
+    around t = 0 close after two turns (winding number 2).
+
+    >>> import numpy as np
+    >>> from homotopy import parse_system
+    >>> from homotopy.start import total_degree_homotopy
+    >>> from homotopy.tracker import track_waypoints
+    >>> ws, h, X0 = total_degree_homotopy(parse_system("(x - 2)^2", "x"), np.random.default_rng(0))
+    >>> st = track_waypoints(h, X0, [1.0, 0.1])                        # to the endgame's circle
+    >>> eg = cauchy_endgame(h, st.x, np.ones((1, 2), dtype=bool), radius=0.1)
+    >>> eg.winding.tolist(), bool(np.allclose(ws.to_original(eg.x[0])[:, 0], 2.0, atol=1e-8))
+    ([[2, 2]], True)
     """
     o = options
     r0 = o.start_radius if radius is None else radius

@@ -947,7 +947,20 @@ def solve_homotopy(h: StraightLineHomotopy, X0, *, options: SolverOptions = Solv
     jumps_detected, jumps_repaired, gamma, first_pass_distinct (distinct
     non-singular endpoints before any re-tracking), work (tracker steps over
     every pass: first pass, re-tracking, fresh-gamma rounds and endgames).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from homotopy import parse_system
+    >>> from homotopy.start import total_degree_homotopy
+    >>> ws, h, X0 = total_degree_homotopy(parse_system("x^3 - 8", "x"), np.random.default_rng(0))
+    >>> out = solve_homotopy(h, X0, infinity=ws.infinity_measure)       # X0: (1 instance, 3 paths, n)
+    >>> out["status"].tolist(), bool(np.allclose(ws.to_original(out["x"][0]) ** 3, 8))
+    ([[0, 0, 0]], True)
     """
+    if np.ndim(X0) != 3 or np.shape(X0)[-1] != h.n:
+        raise ValueError(f"X0 must have shape (N, P, {h.n}) (instances, paths, working variables), "
+                         f"got {np.shape(X0)}")
     if deadline is None and options.time_limit is not None:
         deadline = time.perf_counter() + options.time_limit
     X0 = np.asarray(X0, dtype=np.complex128)
@@ -1149,6 +1162,12 @@ def system_bounds(system) -> dict:
     For projective groups the total-degree count is the one of the
     dehomogenised system (each projective group contributes a linear
     equation), as used by ``start_system="total_degree"``.
+
+    Examples
+    --------
+    >>> from homotopy import parse_system
+    >>> system_bounds(parse_system(["x*y^2 - 1", "x*y^2 + x - 3"], "x, y"))      # one group
+    {'total_degree': 9, 'multihomogeneous': 9}
     """
     key = system._structure_key()
     b = _BOUNDS.get(key)               # (the bounds depend on the structure alone)
@@ -1363,6 +1382,20 @@ def parameter_homotopy(system, start_parameters, start_solutions, target_paramet
     Returns
     -------
     SolveResult or list of SolveResult (one per row of ``target_parameters``)
+
+    Examples
+    --------
+    ``x^2 + p0 x + p1``: from the roots at a complex generic ``p`` to those at ``p = (-3, 2)``.
+
+    >>> import numpy as np
+    >>> from homotopy import PolynomialSystem
+    >>> f = PolynomialSystem([[[2], [1], [0]]], [[1.0, 0.0, 0.0]],
+    ...                      parameter_coefficients=[[[0, 0], [1, 0], [0, 1]]])
+    >>> p0 = np.array([0.3 + 1.1j, -0.7 + 0.4j])
+    >>> S0 = np.roots([1, *p0])[:, None]
+    >>> r = parameter_homotopy(f, p0, S0, [-3.0, 2.0], seed=0)
+    >>> np.sort(r.solutions().ravel().real).round(12)
+    array([1., 2.])
     """
     _check_system(system)
     rng = as_generator(seed)

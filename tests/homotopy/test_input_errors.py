@@ -153,3 +153,12 @@ def test_coefficients_near_the_ends_of_the_double_range(scale, start):
         r = solve(parse_system(f"{scale}*x^2 - 4*{scale}", "x"), seed=0, start_system=start)
     assert r.n_success == 2
     assert np.allclose(np.sort(r.solutions().ravel().real), [-2.0, 2.0], rtol=64 * np.finfo(float).eps)
+
+
+def test_solve_homotopy_names_x0_of_the_wrong_shape():
+    from homotopy import parse_system
+    from homotopy.solve import solve_homotopy
+    from homotopy.start import total_degree_homotopy
+    ws, h, X0 = total_degree_homotopy(parse_system("x^3 - 8", "x"), np.random.default_rng(0))
+    with pytest.raises(ValueError, match=r"X0 must have shape \(N, P, 2\)"):
+        solve_homotopy(h, X0[None])
