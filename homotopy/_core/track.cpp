@@ -134,12 +134,6 @@ class LaneEngine {
     Lane lanes_[W];
 
     // ---------------------------------------------------------------- per-lane data moves
-    void lane_copy(std::vector<Vc>& dst, const std::vector<Vc>& src, int l) {
-        for (size_t k = 0; k < dst.size(); ++k) {
-            dst[k].re[l] = src[k].re[l];
-            dst[k].im[l] = src[k].im[l];
-        }
-    }
     void lane_store(const std::vector<Vc>& src, int l, cx* out) const {
         for (int j = 0; j < n_; ++j) out[j] = lane(src[j], l);
     }
@@ -271,32 +265,37 @@ class LaneEngine {
 
     // LU with partial pivoting, per lane; ok[l] false for a zero or non-finite pivot.
     // perm[i * W + l]: the row of the original matrix that ends up as row i of lane l.
+    // The pivot search runs on all lanes at once (the first largest |a_ik|^2 of each lane,
+    // as a scalar search from the top would find it) and rows are exchanged by selecting
+    // whole vectors in the lanes whose pivot row it is.
     void lu_factor(std::vector<Vc>& A, std::vector<int>& perm, std::vector<Vc>& inv, bool* ok) {
         const int n = n_;
         for (int l = 0; l < W; ++l) ok[l] = true;
         for (int i = 0; i < n; ++i)
             for (int l = 0; l < W; ++l) perm[i * W + l] = i;
         for (int k = 0; k < n; ++k) {
-            for (int l = 0; l < W; ++l) {
-                int p = k;
-                double best = norm2(lane(A[k * n + k], l));
-                for (int i = k + 1; i < n; ++i) {
-                    double v = norm2(lane(A[i * n + k], l));
-                    if (v > best) {
-                        best = v;
-                        p = i;
-                    }
-                }
-                if (!(best > 0.0) || !std::isfinite(best)) ok[l] = false;
-                if (p != k) {
-                    std::swap(perm[k * W + l], perm[p * W + l]);
-                    for (int j = 0; j < n; ++j) {
-                        std::swap(A[k * n + j].re[l], A[p * n + j].re[l]);
-                        std::swap(A[k * n + j].im[l], A[p * n + j].im[l]);
-                    }
-                }
+            R<W> best = vnorm2(A[k * n + k]), row = rset<W>(k);
+            for (int i = k + 1; i < n; ++i) {
+                const R<W> v = vnorm2(A[i * n + k]);
+                const Mask<W> m = rgreater<W>(v, best);
+                best = rselect<W>(m, v, best);
+                row = rselect<W>(m, rset<W>(i), row);
             }
-            vinverse(inv[k], A[k * n + k]);
+            int p[W], last = k;   // each lane's pivot row; the last of them
+            for (int l = 0; l < W; ++l) {
+                if (!(best[l] > 0.0) || !std::isfinite(best[l])) ok[l] = false;
+                p[l] = static_cast<int>(row[l]);
+                if (p[l] != k) std::swap(perm[k * W + l], perm[p[l] * W + l]);
+                last = std::max(last, p[l]);
+            }
+            for (int i = k + 1; i <= last; ++i) {
+                bool pivot_row = false;
+                for (int l = 0; l < W; ++l) pivot_row = pivot_row || p[l] == i;
+                if (!pivot_row) continue;
+                const Mask<W> m = requal<W>(row, rset<W>(i));
+                for (int j = 0; j < n; ++j) vswap(A[k * n + j], A[i * n + j], m);
+            }
+            vinverse_lanes(inv[k], A[k * n + k]);
             const Vc* rk = &A[k * n];
             for (int i = k + 1; i < n; ++i) {
                 Vc* ri = &A[i * n];
@@ -330,20 +329,20 @@ class LaneEngine {
     void solve_n(const Vc* LU, const int* perm, const Vc* inv, Vc* b) {
         const int n = NC ? NC : n_;
         Vc* y = perm_work_.data();
-        for (int i = 0; i < n; ++i)
-            for (int l = 0; l < W; ++l) {
-                const int p = perm[i * W + l];
-                y[i].re[l] = b[p].re[l];
-                y[i].im[l] = b[p].im[l];
-            }
+        for (int i = 0; i < n; ++i) vgather(y[i], b, perm + i * W);
+        // (the sums in registers: y and LU could alias as far as the compiler knows, and a sum
+        // kept in memory puts a store and a load into every link of its dependency chain)
         for (int i = 1; i < n; ++i) {
             const Vc* ri = LU + i * n;
-            for (int j = 0; j < i; ++j) vfms(y[i], ri[j], y[j]);
+            Vc acc = y[i];
+            for (int j = 0; j < i; ++j) vfms(acc, ri[j], y[j]);
+            y[i] = acc;
         }
         for (int i = n - 1; i >= 0; --i) {
             const Vc* ri = LU + i * n;
-            for (int j = i + 1; j < n; ++j) vfms(y[i], ri[j], y[j]);
-            vmul(b[i], y[i], inv[i]);
+            Vc acc = y[i];
+            for (int j = i + 1; j < n; ++j) vfms(acc, ri[j], y[j]);
+            vmul(b[i], acc, inv[i]);
             vcopy(y[i], b[i]);
         }
     }
@@ -510,7 +509,19 @@ class LaneEngine {
             return;
         }
         ln.iters = 0;
-        ln.phase = it > 0 ? REFINE : QUALITY;
+        if (it > 0)
+            ln.phase = REFINE;
+        else
+            enter_quality(l);
+    }
+
+    // the quality report comes next: it evaluates with c0, which takes the job's quality
+    // coefficients if it has them (tracking and refinement are done with c0)
+    void enter_quality(int l) {
+        Lane& ln = lanes_[l];
+        ln.phase = QUALITY;
+        if (ln.job->quality)
+            for (int q = 0; q < T_; ++q) set_lane(c0_[q], l, ln.job->quality[q]);
     }
 
     void finish(int l) {
@@ -535,10 +546,11 @@ class LaneEngine {
 
     // one lockstep iteration of every busy lane
     void iterate() {
-        bool any_track = false, any_quality = false;
+        bool any_track = false, any_quality = false, other[W];
         for (int l = 0; l < W; ++l) {
             any_track = any_track || lanes_[l].phase == TRACK;
             any_quality = any_quality || lanes_[l].phase == QUALITY;
+            other[l] = lanes_[l].phase != TRACK;
         }
         if (any_track) taylor();
         double hh[W];
@@ -559,20 +571,12 @@ class LaneEngine {
             predict(hh);
             for (int q = 0; q < T_; ++q) vaxpy(ct_[q], tn, cd_[q], ca_[q]);
         }
-        for (int l = 0; l < W; ++l) {
-            const Lane& ln = lanes_[l];
-            if (ln.phase == TRACK) continue;
-            for (int j = 0; j < n_; ++j) {
-                xp_[j].re[l] = x_[j].re[l];
-                xp_[j].im[l] = x_[j].im[l];
-            }
-            if (ln.phase == QUALITY && ln.job && ln.job->quality)
-                for (int q = 0; q < T_; ++q) set_lane(ct_[q], l, ln.job->quality[q]);
-            else
-                for (int q = 0; q < T_; ++q) {
-                    ct_[q].re[l] = c0_[q].re[l];
-                    ct_[q].im[l] = c0_[q].im[l];
-                }
+        // the other lanes are evaluated at their point with c0 (for a quality report, c0 holds
+        // the job's quality coefficients: enter_quality)
+        const Mask<W> m_other = mask_of<W>(other);
+        if (mask_any<W>(m_other)) {
+            for (int j = 0; j < n_; ++j) vselect(xp_[j], m_other, x_[j]);
+            for (int q = 0; q < T_; ++q) vselect(ct_[q], m_other, c0_[q]);
         }
         normalize_all(xp_);
         for (int j = 0; j < n_; ++j) HC_LANES {
@@ -608,27 +612,15 @@ class LaneEngine {
         }
         double ifro[W];
         if (any_quality) inverse_frobenius(LUt_, pivt_, invt_, ifro);
-        // accepted steps take this iteration's LU, pivots and coefficients; when no lane keeps
-        // its old ones (no rejection), the buffers are swapped whole instead of copied per lane
-        bool accept[W], all_take = true;
-        for (int l = 0; l < W; ++l) {
-            const Lane& ln = lanes_[l];
-            accept[l] = ln.phase == TRACK && ok[l] && std::isfinite(r1[l]) && r1[l] <= s_.max_correction &&
+        bool accept[W];
+        for (int l = 0; l < W; ++l)
+            accept[l] = lanes_[l].phase == TRACK && ok[l] && std::isfinite(r1[l]) && r1[l] <= s_.max_correction &&
                         std::isfinite(r2[l]) && (r2[l] <= s_.contraction * r1[l] || r2[l] <= s_.newton_tol);
-            all_take = all_take && !(ln.phase == TRACK && !accept[l]);
-        }
-        if (all_take) {
-            std::swap(LUc_, LUt_);
-            std::swap(invc_, invt_);
-            std::swap(pivc_, pivt_);
-            std::swap(c0_, ct_);
-            if (any_track)
-                for (int j = 0; j < n_; ++j) vadd(x_[j], xq_[j], d2_[j]);
-        }
+        settle(accept, ok, r1);
         for (int l = 0; l < W; ++l) {
             switch (lanes_[l].phase) {
-                case TRACK: step_done(l, accept[l], r1[l], !all_take); break;
-                case INIT: init_done(l, ok[l], !all_take); break;
+                case TRACK: step_done(l, accept[l], r1[l]); break;
+                case INIT: init_done(l, ok[l]); break;
                 case REFINE: refine_done(l, ok[l], r1[l]); break;
                 case QUALITY: quality_done(l, ok[l], ifro[l]); break;
                 default: break;
@@ -636,23 +628,61 @@ class LaneEngine {
         }
     }
 
-    // this lane takes the iteration's factors and coefficients (when they were not swapped whole)
-    void take_factors(int l) {
-        lane_copy(LUc_, LUt_, l);
-        lane_copy(invc_, invt_, l);
-        for (int k = 0; k < n_; ++k) pivc_[k * W + l] = pivt_[k * W + l];
+    // The iteration's data moves, for all lanes at once.  Accepted steps and started paths
+    // take this iteration's LU, pivots and coefficients; when no lane keeps its old ones (no
+    // rejection), the buffers are swapped whole.  The points: x + d1 + d2 after an accepted
+    // step, x + d1 after a refining Newton step, the evaluated point (normalised) after a
+    // started path, a quality report or a failed Newton step; the others keep theirs.
+    void settle(const bool* accept, const bool* ok, const double* r1) {
+        bool take[W], keep[W], newton[W], evaluated[W];
+        bool all_take = true;
+        for (int l = 0; l < W; ++l) {
+            const int ph = lanes_[l].phase;
+            take[l] = accept[l] || (ph == INIT && ok[l]);
+            keep[l] = ph == TRACK && !accept[l];
+            all_take = all_take && !keep[l];
+            newton[l] = ph == REFINE && ok[l] && std::isfinite(r1[l]);
+            evaluated[l] = (ph == INIT && ok[l]) || ph == QUALITY || (ph == REFINE && !newton[l]);
+        }
+        if (all_take) {
+            std::swap(LUc_, LUt_);
+            std::swap(invc_, invt_);
+            std::swap(pivc_, pivt_);
+            std::swap(c0_, ct_);
+        } else {
+            const Mask<W> m = mask_of<W>(take);
+            if (mask_any<W>(m)) {
+                for (int k = 0; k < n_ * n_; ++k) vselect(LUc_[k], m, LUt_[k]);
+                for (int k = 0; k < n_; ++k) vselect(invc_[k], m, invt_[k]);
+                for (int l = 0; l < W; ++l)
+                    if (take[l])
+                        for (int k = 0; k < n_; ++k) pivc_[k * W + l] = pivt_[k * W + l];
+                for (int q = 0; q < T_; ++q) vselect(c0_[q], m, ct_[q]);
+            }
+        }
+        const Mask<W> ms = mask_of<W>(accept), mn = mask_of<W>(newton), me = mask_of<W>(evaluated);
+        const bool any_s = mask_any<W>(ms), any_n = mask_any<W>(mn), any_e = mask_any<W>(me);
+        if (!any_s && !any_n && !any_e) return;
+        for (int j = 0; j < n_; ++j) {
+            Vc x = x_[j], t;
+            if (any_s) {
+                vadd(t, xq_[j], d2_[j]);
+                vselect(x, ms, t);
+            }
+            if (any_n) {
+                vadd(t, xp_[j], d1_[j]);
+                vselect(x, mn, t);
+            }
+            if (any_e) vselect(x, me, xp_[j]);
+            x_[j] = x;
+        }
     }
 
-    void step_done(int l, bool ok, double r1, bool copy) {
+    void step_done(int l, bool ok, double r1) {
         Lane& ln = lanes_[l];
         const Settings& s = s_;
         ++ln.steps;
         if (ok) {
-            if (copy) {
-                for (int j = 0; j < n_; ++j) set_lane(x_[j], l, lane(xq_[j], l) + lane(d2_[j], l));
-                take_factors(l);
-                lane_copy(c0_, ct_, l);
-            }
             ln.tau = ln.last ? 1.0 : ln.tau + ln.hh;
             ++ln.accepted;
             const double ideal = s.safety * std::pow(s.target_correction / std::max(r1, 1e-300), expo_);
@@ -683,15 +713,13 @@ class LaneEngine {
         }
     }
 
-    void init_done(int l, bool lu_ok, bool copy) {
+    void init_done(int l, bool lu_ok) {
         Lane& ln = lanes_[l];
         if (!lu_ok) {
             ln.code = FAILED;
             finish(l);
             return;
         }
-        if (copy) take_factors(l);     // (c0 and ct agree for this lane: nothing else to take)
-        lane_copy(x_, xp_, l);
         ln.phase = TRACK;
     }
 
@@ -699,24 +727,21 @@ class LaneEngine {
         Lane& ln = lanes_[l];
         if (!lu_ok || !std::isfinite(r1)) {
             ln.nstep = INFINITY;
-            lane_copy(x_, xp_, l);
-            ln.phase = QUALITY;
+            enter_quality(l);
             return;
         }
-        for (int j = 0; j < n_; ++j) set_lane(x_[j], l, lane(xp_[j], l) + lane(d1_[j], l));
         const double prev = ln.nstep;
         ln.nstep = r1;
         ++ln.iters;
         // converged to rounding level, no longer contracting quadratically (the rounding floor,
         // or a multiple root), or out of iterations
         if (r1 <= s_.refine_tol || (ln.iters >= 2 && r1 > 0.25 * prev) || ln.iters >= ln.job->refine_iterations)
-            ln.phase = QUALITY;
+            enter_quality(l);
     }
 
     void quality_done(int l, bool lu_ok, double ifro) {
         Lane& ln = lanes_[l];
         Job* job = ln.job;
-        lane_copy(x_, xp_, l);
         double cond = lu_ok ? ln.fro * ifro : INFINITY;
         if (!std::isfinite(cond)) cond = INFINITY;
         if (job->residual) *job->residual = std::isfinite(ln.residual) ? ln.residual : INFINITY;
