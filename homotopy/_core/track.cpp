@@ -34,7 +34,8 @@ double projective_distance(const Program& P, const cx* x, const cx* y) {
         nx = std::sqrt(nx);
         ny = std::sqrt(ny);
         if (!(nx > 0.0) || !(ny > 0.0)) return INFINITY;
-        double a = abs(ip);
+        // |ip| (hypot, a library call, only where the square could underflow or overflow)
+        const double a2 = norm2(ip), a = a2 > 1e-290 && a2 < 1e290 ? std::sqrt(a2) : abs(ip);
         cx ph = a > 0.0 ? cx(ip.re / a, ip.im / a) : cx(1.0);
         double s = 0.0;
         for (int p = P.group_ptr[g]; p < P.group_ptr[g + 1]; ++p) {
@@ -397,11 +398,18 @@ class LaneEngine {
         vzero(S_[k]);
         const int l_hi = include_last ? k : k - 1;
         for (int i = 1; i < P_.n_basis; ++i) {
-            const Vc* sp = &S_[par[i] * L];
             const Vc* xj = &X_[var[i] * L];
             Vc s;
-            vzero(s);
-            for (int q = 0; q <= l_hi; ++q) vfma(s, sp[k - q], xj[q]);
+            if (par[i] == 0) {   // a variable: the series of the constant 1 has order 0 only
+                if (include_last)
+                    vcopy(s, xj[k]);
+                else
+                    vzero(s);
+            } else {
+                const Vc* sp = &S_[par[i] * L];
+                vzero(s);
+                for (int q = 0; q <= l_hi; ++q) vfma(s, sp[k - q], xj[q]);
+            }
             vcopy(S_[i * L + k], s);
         }
     }
