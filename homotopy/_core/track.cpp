@@ -62,7 +62,7 @@ double error_exponent(int predictor) {
 template <int W>
 class LaneEngine {
     using Vc = V<W>;
-    enum Phase { IDLE, INIT, TRACK, REFINE, QUALITY };
+    enum Phase { IDLE, INIT, TRACK, REFINE };
 
     struct Lane {
         Job* job = nullptr;
@@ -73,7 +73,15 @@ class LaneEngine {
         cx t0, dt;
         int steps = 0, accepted = 0, rejected = 0, iters = 0;
         int32_t code = TRACKING;
-        double nstep = INFINITY, fro = 0.0, residual = INFINITY;
+        double nstep = INFINITY;
+    };
+
+    // A path whose quality report is due: its lane's state, its point and, for a job without
+    // quality coefficients, c(t_end).  Reports are made W at a time (report_quality), so that
+    // the lanes that still track do not wait for their inverse's Frobenius norm.
+    struct Report {
+        Lane lane;
+        std::vector<cx> x, c;
     };
 
    public:
@@ -99,6 +107,10 @@ class LaneEngine {
         for (auto& z : X_) vzero(z);
         for (auto& z : S_) vzero(z);
         all_unit_ = std::all_of(P.jac_factor.begin(), P.jac_factor.end(), [](double f) { return f == 1.0; });
+        for (auto& r : reports_) {
+            r.x.resize(n_);
+            r.c.resize(T_);
+        }
     }
 
     void run(JobSource& src) {
@@ -114,11 +126,17 @@ class LaneEngine {
                         break;
                     }
                     load(l, j);
+                    if (n_reports_ >= W) report_quality();
                 }
                 busy = busy || lanes_[l].phase != IDLE;
             }
-            if (!busy) break;
+            if (!busy) {
+                if (n_reports_ == 0) break;
+                report_quality();   // (their jobs' sequels may follow)
+                continue;
+            }
             iterate();
+            while (n_reports_ >= W) report_quality();
         }
     }
 
@@ -133,6 +151,8 @@ class LaneEngine {
         invc_, invt_, work_, perm_work_;
     std::vector<int> pivc_, pivt_;
     Lane lanes_[W];
+    Report reports_[2 * W];   // (up to W - 1 waiting, and W more from one iteration)
+    int n_reports_ = 0;
 
     // ---------------------------------------------------------------- per-lane data moves
     void lane_store(const std::vector<Vc>& src, int l, cx* out) const {
@@ -523,19 +543,78 @@ class LaneEngine {
             enter_quality(l);
     }
 
-    // the quality report comes next: it evaluates with c0, which takes the job's quality
-    // coefficients if it has them (tracking and refinement are done with c0)
+    // the quality report comes next: the lane's path waits for it in reports_ (with c0, the
+    // coefficients at its end, unless the job has quality coefficients) and the lane is free
     void enter_quality(int l) {
         Lane& ln = lanes_[l];
-        ln.phase = QUALITY;
-        if (ln.job->quality)
-            for (int q = 0; q < T_; ++q) set_lane(c0_[q], l, ln.job->quality[q]);
+        Report& r = reports_[n_reports_++];
+        r.lane = ln;
+        for (int j = 0; j < n_; ++j) r.x[j] = lane(x_[j], l);
+        if (!ln.job->quality)
+            for (int q = 0; q < T_; ++q) r.c[q] = lane(c0_[q], l);
+        ln.phase = IDLE;
+        ln.job = nullptr;
+    }
+
+    // The quality reports of the waiting paths, one in each lane: the residual max |H_k| and the
+    // Frobenius condition number at the point normalised, with orthogonal patch rows.  Uses the
+    // iteration's scratch (xp, ct, vt, H, the LUt factors), free between iterations.
+    void report_quality() {
+        const int k = std::min(n_reports_, W);
+        const double unit = 1.0 / std::sqrt(double(n_));
+        for (int l = 0; l < W; ++l) {
+            const Report* r = l < k ? &reports_[l] : nullptr;
+            const cx* c = r ? (r->lane.job->quality ? r->lane.job->quality : r->c.data()) : nullptr;
+            for (int j = 0; j < n_; ++j) set_lane(xp_[j], l, r ? r->x[j] : cx(unit));
+            for (int q = 0; q < T_; ++q) set_lane(ct_[q], l, c ? c[q] : cx());
+        }
+        normalize_all(xp_);
+        for (int j = 0; j < n_; ++j) HC_LANES {
+                vt_[j].re[l] = xp_[j].re[l];
+                vt_[j].im[l] = -xp_[j].im[l];
+            }
+        eval_HJ(ct_, xp_, vt_, H_, LUt_);
+        double fro[W], residual[W];
+        for (int l = 0; l < k; ++l) {
+            double f = 0.0, res = 0.0;
+            for (int q = 0; q < n_ * n_; ++q) f += norm2(lane(LUt_[q], l));
+            for (int q = 0; q < P_.m; ++q) {
+                const double a = abs(lane(H_[q], l));
+                if (!(a <= res)) res = a;
+            }
+            fro[l] = std::sqrt(f);
+            residual[l] = res;
+        }
+        bool ok[W];
+        lu_factor(LUt_, pivt_, invt_, ok);
+        double ifro[W];
+        inverse_frobenius(LUt_, pivt_, invt_, ifro);
+        for (int l = 0; l < k; ++l) {
+            const Lane& ln = reports_[l].lane;
+            Job* job = ln.job;
+            double cond = ok[l] ? fro[l] * ifro[l] : INFINITY;
+            if (!std::isfinite(cond)) cond = INFINITY;
+            if (job->residual) *job->residual = std::isfinite(residual[l]) ? residual[l] : INFINITY;
+            if (job->condition) *job->condition = cond;
+            if (job->newton_step) *job->newton_step = job->refine_iterations > 0 ? ln.nstep : 0.0;
+            lane_store(xp_, l, job->x);
+            done(ln, job);
+        }
+        for (int i = k; i < n_reports_; ++i) std::swap(reports_[i - k], reports_[i]);
+        n_reports_ -= k;
     }
 
     void finish(int l) {
         Lane& ln = lanes_[l];
         Job* job = ln.job;
         lane_store(x_, l, job->x);
+        ln.phase = IDLE;
+        ln.job = nullptr;
+        done(ln, job);
+    }
+
+    // a path's end: its point (in job->x) normalised, its state written, the source told
+    void done(const Lane& ln, Job* job) {
         normalize_groups(P_, job->x);
         if (job->state) {
             PathState& st = *job->state;
@@ -547,17 +626,14 @@ class LaneEngine {
             st.step = ln.h;
             st.t = ln.code == REACHED ? job->waypoints[job->n_segments] : ln.t0 + ln.tau * ln.dt;
         }
-        ln.phase = IDLE;
-        ln.job = nullptr;
         src_->finished(job);
     }
 
     // one lockstep iteration of every busy lane
     void iterate() {
-        bool any_track = false, any_quality = false, other[W];
+        bool any_track = false, other[W];
         for (int l = 0; l < W; ++l) {
             any_track = any_track || lanes_[l].phase == TRACK;
-            any_quality = any_quality || lanes_[l].phase == QUALITY;
             other[l] = lanes_[l].phase != TRACK;
         }
         if (any_track) taylor();
@@ -579,8 +655,7 @@ class LaneEngine {
             predict(hh);
             for (int q = 0; q < T_; ++q) vaxpy(ct_[q], tn, cd_[q], ca_[q]);
         }
-        // the other lanes are evaluated at their point with c0 (for a quality report, c0 holds
-        // the job's quality coefficients: enter_quality)
+        // the other lanes (starting or refining) are evaluated at their point with c0
         const Mask<W> m_other = mask_of<W>(other);
         if (mask_any<W>(m_other)) {
             for (int j = 0; j < n_; ++j) vselect(xp_[j], m_other, x_[j]);
@@ -592,19 +667,6 @@ class LaneEngine {
                 vt_[j].im[l] = -xp_[j].im[l];
             }
         eval_HJ(ct_, xp_, vt_, H_, LUt_);
-        if (any_quality)
-            for (int l = 0; l < W; ++l) {
-                Lane& ln = lanes_[l];
-                if (ln.phase != QUALITY) continue;
-                double f = 0.0, r = 0.0;
-                for (int k = 0; k < n_ * n_; ++k) f += norm2(lane(LUt_[k], l));
-                for (int k = 0; k < P_.m; ++k) {
-                    const double a = abs(lane(H_[k], l));
-                    if (!(a <= r)) r = a;
-                }
-                ln.fro = std::sqrt(f);
-                ln.residual = r;
-            }
         bool ok[W];
         lu_factor(LUt_, pivt_, invt_, ok);
         for (int j = 0; j < n_; ++j) vneg(d1_[j], H_[j]);
@@ -618,8 +680,6 @@ class LaneEngine {
             lu_solve(LUt_, pivt_, invt_, d2_);
             group_norm_max(d2_, r2);
         }
-        double ifro[W];
-        if (any_quality) inverse_frobenius(LUt_, pivt_, invt_, ifro);
         bool accept[W];
         for (int l = 0; l < W; ++l)
             accept[l] = lanes_[l].phase == TRACK && ok[l] && std::isfinite(r1[l]) && r1[l] <= s_.max_correction &&
@@ -630,7 +690,6 @@ class LaneEngine {
                 case TRACK: step_done(l, accept[l], r1[l]); break;
                 case INIT: init_done(l, ok[l]); break;
                 case REFINE: refine_done(l, ok[l], r1[l]); break;
-                case QUALITY: quality_done(l, ok[l], ifro[l]); break;
                 default: break;
             }
         }
@@ -650,7 +709,7 @@ class LaneEngine {
             keep[l] = ph == TRACK && !accept[l];
             all_take = all_take && !keep[l];
             newton[l] = ph == REFINE && ok[l] && std::isfinite(r1[l]);
-            evaluated[l] = (ph == INIT && ok[l]) || ph == QUALITY || (ph == REFINE && !newton[l]);
+            evaluated[l] = (ph == INIT && ok[l]) || (ph == REFINE && !newton[l]);
         }
         if (all_take) {
             std::swap(LUc_, LUt_);
@@ -747,16 +806,6 @@ class LaneEngine {
             enter_quality(l);
     }
 
-    void quality_done(int l, bool lu_ok, double ifro) {
-        Lane& ln = lanes_[l];
-        Job* job = ln.job;
-        double cond = lu_ok ? ln.fro * ifro : INFINITY;
-        if (!std::isfinite(cond)) cond = INFINITY;
-        if (job->residual) *job->residual = std::isfinite(ln.residual) ? ln.residual : INFINITY;
-        if (job->condition) *job->condition = cond;
-        if (job->newton_step) *job->newton_step = job->refine_iterations > 0 ? ln.nstep : 0.0;
-        finish(l);
-    }
 };
 
 }  // namespace

@@ -24,6 +24,8 @@
 // Paths run LANES at a time in lockstep (lanes.hpp); each lane has its own
 // step size, pivots and phase and takes the next job when its path ends, so
 // the result of a path does not depend on which lane, thread or batch ran it.
+// A path's quality report waits until LANES of them are due and they are made
+// together: the lanes that still track do not carry the inverse's n solves.
 #pragma once
 
 #include <cstdint>
