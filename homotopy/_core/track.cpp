@@ -76,9 +76,11 @@ class LaneEngine {
         double nstep = INFINITY;
     };
 
-    // A path whose quality report is due: its lane's state, its point and, for a job without
-    // quality coefficients, c(t_end).  Reports are made W at a time (report_quality), so that
-    // the lanes that still track do not wait for their inverse's Frobenius norm.
+    // A path whose refinement or quality report is due: its lane's state, its point and its
+    // coefficients c(t_end) (for a report, only if the job has no quality coefficients).  Both
+    // are done W paths at a time, apart from the tracking lanes (refine_iterate, report_quality),
+    // so that these do not carry the Newton steps' and the reports' work, nor they the Taylor
+    // coefficients and chord steps of the tracking lanes.
     struct Report {
         Lane lane;
         std::vector<cx> x, c;
@@ -107,10 +109,13 @@ class LaneEngine {
         for (auto& z : X_) vzero(z);
         for (auto& z : S_) vzero(z);
         all_unit_ = std::all_of(P.jac_factor.begin(), P.jac_factor.end(), [](double f) { return f == 1.0; });
-        for (auto& r : reports_) {
-            r.x.resize(n_);
-            r.c.resize(T_);
-        }
+        for (auto* group : {reports_, queued_})
+            for (int i = 0; i < 2 * W; ++i) {
+                group[i].x.resize(n_);
+                group[i].c.resize(T_);
+            }
+        for (int j = 0; j < n_; ++j) vset(rx_[j], 1.0 / std::sqrt(double(n_)));
+        for (auto& z : rc_) vzero(z);
     }
 
     void run(JobSource& src) {
@@ -126,17 +131,17 @@ class LaneEngine {
                         break;
                     }
                     load(l, j);
-                    if (n_reports_ >= W) report_quality();
+                    service(false);
                 }
                 busy = busy || lanes_[l].phase != IDLE;
             }
             if (!busy) {
-                if (n_reports_ == 0) break;
-                report_quality();   // (their jobs' sequels may follow)
+                if (n_reports_ == 0 && n_refining_ == 0) break;
+                service(true);   // (their jobs' sequels may follow)
                 continue;
             }
             iterate();
-            while (n_reports_ >= W) report_quality();
+            service(false);
         }
     }
 
@@ -153,6 +158,13 @@ class LaneEngine {
     Lane lanes_[W];
     Report reports_[2 * W];   // (up to W - 1 waiting, and W more from one iteration)
     int n_reports_ = 0;
+    // the refining paths: W slots (points rx_, coefficients rc_) and those waiting for one
+    std::vector<Vc> rx_ = std::vector<Vc>(n_), rc_ = std::vector<Vc>(T_);
+    Lane refining_[W];
+    bool rbusy_[W] = {};
+    int n_refining_ = 0;      // busy slots and waiting paths
+    Report queued_[2 * W];
+    int n_queued_ = 0;
 
     // ---------------------------------------------------------------- per-lane data moves
     void lane_store(const std::vector<Vc>& src, int l, cx* out) const {
@@ -538,9 +550,100 @@ class LaneEngine {
         }
         ln.iters = 0;
         if (it > 0)
-            ln.phase = REFINE;
+            enter_refinement(l);
         else
             enter_quality(l);
+    }
+
+    // the lane's path waits for refinement (in a free slot, or queued) and the lane is free
+    void enter_refinement(int l) {
+        Lane& ln = lanes_[l];
+        ln.phase = REFINE;
+        ++n_refining_;
+        int r = 0;
+        while (r < W && rbusy_[r]) ++r;
+        if (r < W) {
+            refining_[r] = ln;
+            rbusy_[r] = true;
+            for (int j = 0; j < n_; ++j) set_lane(rx_[j], r, lane(x_[j], l));
+            for (int q = 0; q < T_; ++q) set_lane(rc_[q], r, lane(c0_[q], l));
+        } else {
+            Report& w = queued_[n_queued_++];
+            w.lane = ln;
+            for (int j = 0; j < n_; ++j) w.x[j] = lane(x_[j], l);
+            for (int q = 0; q < T_; ++q) w.c[q] = lane(c0_[q], l);
+        }
+        ln.phase = IDLE;
+        ln.job = nullptr;
+    }
+
+    // Refinement and reports while W paths are due for them (all of them: when no lane tracks).
+    void service(bool all) {
+        while (n_refining_ >= W || (all && n_refining_ > 0)) refine_iterate();
+        while (n_reports_ >= W || (all && n_reports_ > 0)) report_quality();
+    }
+
+    // One Newton step with a fresh Jacobian for every refining path (as a tracking lane's
+    // iteration would make it), then the ones done go to their reports and the queued take
+    // their slots.
+    void refine_iterate() {
+        for (int j = 0; j < n_; ++j) vcopy(xp_[j], rx_[j]);
+        normalize_all(xp_);
+        for (int j = 0; j < n_; ++j) HC_LANES {
+                vt_[j].re[l] = xp_[j].re[l];
+                vt_[j].im[l] = -xp_[j].im[l];
+            }
+        eval_HJ(rc_, xp_, vt_, H_, LUt_);
+        bool ok[W], newton[W], evaluated[W];
+        lu_factor(LUt_, pivt_, invt_, ok);
+        for (int j = 0; j < n_; ++j) vneg(d1_[j], H_[j]);
+        lu_solve(LUt_, pivt_, invt_, d1_);
+        double r1[W];
+        group_norm_max(d1_, r1);
+        for (int r = 0; r < W; ++r) {
+            newton[r] = rbusy_[r] && ok[r] && std::isfinite(r1[r]);
+            evaluated[r] = rbusy_[r] && !newton[r];
+        }
+        const Mask<W> mn = mask_of<W>(newton), me = mask_of<W>(evaluated);
+        for (int j = 0; j < n_; ++j) {
+            Vc x = rx_[j], t;
+            vadd(t, xp_[j], d1_[j]);
+            vselect(x, mn, t);
+            vselect(x, me, xp_[j]);
+            rx_[j] = x;
+        }
+        for (int r = 0; r < W; ++r) {
+            if (!rbusy_[r]) continue;
+            Lane& ln = refining_[r];
+            bool end = !newton[r];
+            if (newton[r]) {
+                const double prev = ln.nstep;
+                ln.nstep = r1[r];
+                ++ln.iters;
+                // converged to rounding level, no longer contracting quadratically (the rounding
+                // floor, or a multiple root), or out of iterations
+                end = r1[r] <= s_.refine_tol || (ln.iters >= 2 && r1[r] > 0.25 * prev) ||
+                      ln.iters >= ln.job->refine_iterations;
+            } else {
+                ln.nstep = INFINITY;
+            }
+            if (!end) continue;
+            Report& rep = reports_[n_reports_++];
+            rep.lane = ln;
+            for (int j = 0; j < n_; ++j) rep.x[j] = lane(rx_[j], r);
+            if (!ln.job->quality)
+                for (int q = 0; q < T_; ++q) rep.c[q] = lane(rc_[q], r);
+            rbusy_[r] = false;
+            --n_refining_;
+            if (n_queued_ > 0) {   // the last queued takes the slot
+                Report& w = queued_[--n_queued_];
+                refining_[r] = w.lane;
+                rbusy_[r] = true;
+                for (int j = 0; j < n_; ++j) set_lane(rx_[j], r, w.x[j]);
+                for (int q = 0; q < T_; ++q) set_lane(rc_[q], r, w.c[q]);
+            }
+        }
+        while (n_reports_ >= W) report_quality();
     }
 
     // the quality report comes next: the lane's path waits for it in reports_ (with c0, the
@@ -655,7 +758,7 @@ class LaneEngine {
             predict(hh);
             for (int q = 0; q < T_; ++q) vaxpy(ct_[q], tn, cd_[q], ca_[q]);
         }
-        // the other lanes (starting or refining) are evaluated at their point with c0
+        // the other lanes (starting paths) are evaluated at their point with c0
         const Mask<W> m_other = mask_of<W>(other);
         if (mask_any<W>(m_other)) {
             for (int j = 0; j < n_; ++j) vselect(xp_[j], m_other, x_[j]);
@@ -684,12 +787,11 @@ class LaneEngine {
         for (int l = 0; l < W; ++l)
             accept[l] = lanes_[l].phase == TRACK && ok[l] && std::isfinite(r1[l]) && r1[l] <= s_.max_correction &&
                         std::isfinite(r2[l]) && (r2[l] <= s_.contraction * r1[l] || r2[l] <= s_.newton_tol);
-        settle(accept, ok, r1);
+        settle(accept, ok);
         for (int l = 0; l < W; ++l) {
             switch (lanes_[l].phase) {
                 case TRACK: step_done(l, accept[l], r1[l]); break;
                 case INIT: init_done(l, ok[l]); break;
-                case REFINE: refine_done(l, ok[l], r1[l]); break;
                 default: break;
             }
         }
@@ -698,18 +800,16 @@ class LaneEngine {
     // The iteration's data moves, for all lanes at once.  Accepted steps and started paths
     // take this iteration's LU, pivots and coefficients; when no lane keeps its old ones (no
     // rejection), the buffers are swapped whole.  The points: x + d1 + d2 after an accepted
-    // step, x + d1 after a refining Newton step, the evaluated point (normalised) after a
-    // started path, a quality report or a failed Newton step; the others keep theirs.
-    void settle(const bool* accept, const bool* ok, const double* r1) {
-        bool take[W], keep[W], newton[W], evaluated[W];
+    // step, the evaluated point (normalised) after a started path; the others keep theirs.
+    void settle(const bool* accept, const bool* ok) {
+        bool take[W], keep[W], evaluated[W];
         bool all_take = true;
         for (int l = 0; l < W; ++l) {
             const int ph = lanes_[l].phase;
             take[l] = accept[l] || (ph == INIT && ok[l]);
             keep[l] = ph == TRACK && !accept[l];
             all_take = all_take && !keep[l];
-            newton[l] = ph == REFINE && ok[l] && std::isfinite(r1[l]);
-            evaluated[l] = (ph == INIT && ok[l]) || (ph == REFINE && !newton[l]);
+            evaluated[l] = ph == INIT && ok[l];
         }
         if (all_take) {
             std::swap(LUc_, LUt_);
@@ -727,18 +827,14 @@ class LaneEngine {
                 for (int q = 0; q < T_; ++q) vselect(c0_[q], m, ct_[q]);
             }
         }
-        const Mask<W> ms = mask_of<W>(accept), mn = mask_of<W>(newton), me = mask_of<W>(evaluated);
-        const bool any_s = mask_any<W>(ms), any_n = mask_any<W>(mn), any_e = mask_any<W>(me);
-        if (!any_s && !any_n && !any_e) return;
+        const Mask<W> ms = mask_of<W>(accept), me = mask_of<W>(evaluated);
+        const bool any_s = mask_any<W>(ms), any_e = mask_any<W>(me);
+        if (!any_s && !any_e) return;
         for (int j = 0; j < n_; ++j) {
             Vc x = x_[j], t;
             if (any_s) {
                 vadd(t, xq_[j], d2_[j]);
                 vselect(x, ms, t);
-            }
-            if (any_n) {
-                vadd(t, xp_[j], d1_[j]);
-                vselect(x, mn, t);
             }
             if (any_e) vselect(x, me, xp_[j]);
             x_[j] = x;
@@ -790,21 +886,6 @@ class LaneEngine {
         ln.phase = TRACK;
     }
 
-    void refine_done(int l, bool lu_ok, double r1) {
-        Lane& ln = lanes_[l];
-        if (!lu_ok || !std::isfinite(r1)) {
-            ln.nstep = INFINITY;
-            enter_quality(l);
-            return;
-        }
-        const double prev = ln.nstep;
-        ln.nstep = r1;
-        ++ln.iters;
-        // converged to rounding level, no longer contracting quadratically (the rounding floor,
-        // or a multiple root), or out of iterations
-        if (r1 <= s_.refine_tol || (ln.iters >= 2 && r1 > 0.25 * prev) || ln.iters >= ln.job->refine_iterations)
-            enter_quality(l);
-    }
 
 };
 

@@ -24,8 +24,10 @@
 // Paths run LANES at a time in lockstep (lanes.hpp); each lane has its own
 // step size, pivots and phase and takes the next job when its path ends, so
 // the result of a path does not depend on which lane, thread or batch ran it.
-// A path's quality report waits until LANES of them are due and they are made
-// together: the lanes that still track do not carry the inverse's n solves.
+// A path's refinement and its quality report wait until LANES of them are due
+// and are made together, apart from the tracking lanes: these do not carry the
+// Newton steps nor the inverse's n solves, and the refinement not their Taylor
+// coefficients and chord steps.
 #pragma once
 
 #include <cstdint>
