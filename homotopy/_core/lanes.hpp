@@ -14,9 +14,11 @@ namespace hc {
 
 #define HC_LANES _Pragma("GCC ivdep") for (int l = 0; l < W; ++l)
 
-#if defined(__GNUC__)   // GCC and Clang: the lanes as vector types, so that every complex
-                        // operation below is a handful of SIMD instructions (auto-vectorising
-                        // the lane loops fails where the compiler cannot rule out aliasing)
+// GCC and Clang: the lanes as vector types, so that every complex operation below is a handful
+// of SIMD instructions (auto-vectorising the lane loops fails where the compiler cannot rule out
+// aliasing); elsewhere, or with HC_NO_VECTOR_LANES defined (a check that both give the same
+// bits), arrays of W numbers.
+#if defined(__GNUC__) && !defined(HC_NO_VECTOR_LANES)
 template <int W>
 struct LaneVector;
 template <>
