@@ -34,7 +34,8 @@ double projective_distance(const Program& P, const cx* x, const cx* y) {
         nx = std::sqrt(nx);
         ny = std::sqrt(ny);
         if (!(nx > 0.0) || !(ny > 0.0)) return INFINITY;
-        double a = abs(ip);
+        // |ip| (hypot, a library call, only where the square could underflow or overflow)
+        const double a2 = norm2(ip), a = a2 > 1e-290 && a2 < 1e290 ? std::sqrt(a2) : abs(ip);
         cx ph = a > 0.0 ? cx(ip.re / a, ip.im / a) : cx(1.0);
         double s = 0.0;
         for (int p = P.group_ptr[g]; p < P.group_ptr[g + 1]; ++p) {
@@ -61,7 +62,7 @@ double error_exponent(int predictor) {
 template <int W>
 class LaneEngine {
     using Vc = V<W>;
-    enum Phase { IDLE, INIT, TRACK, REFINE, QUALITY };
+    enum Phase { IDLE, INIT, TRACK, REFINE };
 
     struct Lane {
         Job* job = nullptr;
@@ -72,7 +73,17 @@ class LaneEngine {
         cx t0, dt;
         int steps = 0, accepted = 0, rejected = 0, iters = 0;
         int32_t code = TRACKING;
-        double nstep = INFINITY, fro = 0.0, residual = INFINITY;
+        double nstep = INFINITY;
+    };
+
+    // A path whose refinement or quality report is due: its lane's state, its point and its
+    // coefficients c(t_end) (for a report, only if the job has no quality coefficients).  Both
+    // are done W paths at a time, apart from the tracking lanes (refine_iterate, report_quality),
+    // so that these do not carry the Newton steps' and the reports' work, nor they the Taylor
+    // coefficients and chord steps of the tracking lanes.
+    struct Report {
+        Lane lane;
+        std::vector<cx> x, c;
     };
 
    public:
@@ -98,6 +109,13 @@ class LaneEngine {
         for (auto& z : X_) vzero(z);
         for (auto& z : S_) vzero(z);
         all_unit_ = std::all_of(P.jac_factor.begin(), P.jac_factor.end(), [](double f) { return f == 1.0; });
+        for (auto* group : {reports_, queued_})
+            for (int i = 0; i < 2 * W; ++i) {
+                group[i].x.resize(n_);
+                group[i].c.resize(T_);
+            }
+        for (int j = 0; j < n_; ++j) vset(rx_[j], 1.0 / std::sqrt(double(n_)));
+        for (auto& z : rc_) vzero(z);
     }
 
     void run(JobSource& src) {
@@ -113,11 +131,17 @@ class LaneEngine {
                         break;
                     }
                     load(l, j);
+                    service(false);
                 }
                 busy = busy || lanes_[l].phase != IDLE;
             }
-            if (!busy) break;
+            if (!busy) {
+                if (n_reports_ == 0 && n_refining_ == 0) break;
+                service(true);   // (their jobs' sequels may follow)
+                continue;
+            }
             iterate();
+            service(false);
         }
     }
 
@@ -132,14 +156,17 @@ class LaneEngine {
         invc_, invt_, work_, perm_work_;
     std::vector<int> pivc_, pivt_;
     Lane lanes_[W];
+    Report reports_[2 * W];   // (up to W - 1 waiting, and W more from one iteration)
+    int n_reports_ = 0;
+    // the refining paths: W slots (points rx_, coefficients rc_) and those waiting for one
+    std::vector<Vc> rx_ = std::vector<Vc>(n_), rc_ = std::vector<Vc>(T_);
+    Lane refining_[W];
+    bool rbusy_[W] = {};
+    int n_refining_ = 0;      // busy slots and waiting paths
+    Report queued_[2 * W];
+    int n_queued_ = 0;
 
     // ---------------------------------------------------------------- per-lane data moves
-    void lane_copy(std::vector<Vc>& dst, const std::vector<Vc>& src, int l) {
-        for (size_t k = 0; k < dst.size(); ++k) {
-            dst[k].re[l] = src[k].re[l];
-            dst[k].im[l] = src[k].im[l];
-        }
-    }
     void lane_store(const std::vector<Vc>& src, int l, cx* out) const {
         for (int j = 0; j < n_; ++j) out[j] = lane(src[j], l);
     }
@@ -271,32 +298,37 @@ class LaneEngine {
 
     // LU with partial pivoting, per lane; ok[l] false for a zero or non-finite pivot.
     // perm[i * W + l]: the row of the original matrix that ends up as row i of lane l.
+    // The pivot search runs on all lanes at once (the first largest |a_ik|^2 of each lane,
+    // as a scalar search from the top would find it) and rows are exchanged by selecting
+    // whole vectors in the lanes whose pivot row it is.
     void lu_factor(std::vector<Vc>& A, std::vector<int>& perm, std::vector<Vc>& inv, bool* ok) {
         const int n = n_;
         for (int l = 0; l < W; ++l) ok[l] = true;
         for (int i = 0; i < n; ++i)
             for (int l = 0; l < W; ++l) perm[i * W + l] = i;
         for (int k = 0; k < n; ++k) {
-            for (int l = 0; l < W; ++l) {
-                int p = k;
-                double best = norm2(lane(A[k * n + k], l));
-                for (int i = k + 1; i < n; ++i) {
-                    double v = norm2(lane(A[i * n + k], l));
-                    if (v > best) {
-                        best = v;
-                        p = i;
-                    }
-                }
-                if (!(best > 0.0) || !std::isfinite(best)) ok[l] = false;
-                if (p != k) {
-                    std::swap(perm[k * W + l], perm[p * W + l]);
-                    for (int j = 0; j < n; ++j) {
-                        std::swap(A[k * n + j].re[l], A[p * n + j].re[l]);
-                        std::swap(A[k * n + j].im[l], A[p * n + j].im[l]);
-                    }
-                }
+            R<W> best = vnorm2(A[k * n + k]), row = rset<W>(k);
+            for (int i = k + 1; i < n; ++i) {
+                const R<W> v = vnorm2(A[i * n + k]);
+                const Mask<W> m = rgreater<W>(v, best);
+                best = rselect<W>(m, v, best);
+                row = rselect<W>(m, rset<W>(i), row);
             }
-            vinverse(inv[k], A[k * n + k]);
+            int p[W], last = k;   // each lane's pivot row; the last of them
+            for (int l = 0; l < W; ++l) {
+                if (!(best[l] > 0.0) || !std::isfinite(best[l])) ok[l] = false;
+                p[l] = static_cast<int>(row[l]);
+                if (p[l] != k) std::swap(perm[k * W + l], perm[p[l] * W + l]);
+                last = std::max(last, p[l]);
+            }
+            for (int i = k + 1; i <= last; ++i) {
+                bool pivot_row = false;
+                for (int l = 0; l < W; ++l) pivot_row = pivot_row || p[l] == i;
+                if (!pivot_row) continue;
+                const Mask<W> m = requal<W>(row, rset<W>(i));
+                for (int j = 0; j < n; ++j) vswap(A[k * n + j], A[i * n + j], m);
+            }
+            vinverse_lanes(inv[k], A[k * n + k]);
             const Vc* rk = &A[k * n];
             for (int i = k + 1; i < n; ++i) {
                 Vc* ri = &A[i * n];
@@ -330,20 +362,20 @@ class LaneEngine {
     void solve_n(const Vc* LU, const int* perm, const Vc* inv, Vc* b) {
         const int n = NC ? NC : n_;
         Vc* y = perm_work_.data();
-        for (int i = 0; i < n; ++i)
-            for (int l = 0; l < W; ++l) {
-                const int p = perm[i * W + l];
-                y[i].re[l] = b[p].re[l];
-                y[i].im[l] = b[p].im[l];
-            }
+        for (int i = 0; i < n; ++i) vgather(y[i], b, perm + i * W);
+        // (the sums in registers: y and LU could alias as far as the compiler knows, and a sum
+        // kept in memory puts a store and a load into every link of its dependency chain)
         for (int i = 1; i < n; ++i) {
             const Vc* ri = LU + i * n;
-            for (int j = 0; j < i; ++j) vfms(y[i], ri[j], y[j]);
+            Vc acc = y[i];
+            for (int j = 0; j < i; ++j) vfms(acc, ri[j], y[j]);
+            y[i] = acc;
         }
         for (int i = n - 1; i >= 0; --i) {
             const Vc* ri = LU + i * n;
-            for (int j = i + 1; j < n; ++j) vfms(y[i], ri[j], y[j]);
-            vmul(b[i], y[i], inv[i]);
+            Vc acc = y[i];
+            for (int j = i + 1; j < n; ++j) vfms(acc, ri[j], y[j]);
+            vmul(b[i], acc, inv[i]);
             vcopy(y[i], b[i]);
         }
     }
@@ -398,11 +430,18 @@ class LaneEngine {
         vzero(S_[k]);
         const int l_hi = include_last ? k : k - 1;
         for (int i = 1; i < P_.n_basis; ++i) {
-            const Vc* sp = &S_[par[i] * L];
             const Vc* xj = &X_[var[i] * L];
             Vc s;
-            vzero(s);
-            for (int q = 0; q <= l_hi; ++q) vfma(s, sp[k - q], xj[q]);
+            if (par[i] == 0) {   // a variable: the series of the constant 1 has order 0 only
+                if (include_last)
+                    vcopy(s, xj[k]);
+                else
+                    vzero(s);
+            } else {
+                const Vc* sp = &S_[par[i] * L];
+                vzero(s);
+                for (int q = 0; q <= l_hi; ++q) vfma(s, sp[k - q], xj[q]);
+            }
             vcopy(S_[i * L + k], s);
         }
     }
@@ -510,13 +549,175 @@ class LaneEngine {
             return;
         }
         ln.iters = 0;
-        ln.phase = it > 0 ? REFINE : QUALITY;
+        if (it > 0)
+            enter_refinement(l);
+        else
+            enter_quality(l);
+    }
+
+    // the lane's path waits for refinement (in a free slot, or queued) and the lane is free
+    void enter_refinement(int l) {
+        Lane& ln = lanes_[l];
+        ln.phase = REFINE;
+        ++n_refining_;
+        int r = 0;
+        while (r < W && rbusy_[r]) ++r;
+        if (r < W) {
+            refining_[r] = ln;
+            rbusy_[r] = true;
+            for (int j = 0; j < n_; ++j) set_lane(rx_[j], r, lane(x_[j], l));
+            for (int q = 0; q < T_; ++q) set_lane(rc_[q], r, lane(c0_[q], l));
+        } else {
+            Report& w = queued_[n_queued_++];
+            w.lane = ln;
+            for (int j = 0; j < n_; ++j) w.x[j] = lane(x_[j], l);
+            for (int q = 0; q < T_; ++q) w.c[q] = lane(c0_[q], l);
+        }
+        ln.phase = IDLE;
+        ln.job = nullptr;
+    }
+
+    // Refinement and reports while W paths are due for them (all of them: when no lane tracks).
+    void service(bool all) {
+        while (n_refining_ >= W || (all && n_refining_ > 0)) refine_iterate();
+        while (n_reports_ >= W || (all && n_reports_ > 0)) report_quality();
+    }
+
+    // One Newton step with a fresh Jacobian for every refining path (as a tracking lane's
+    // iteration would make it), then the ones done go to their reports and the queued take
+    // their slots.
+    void refine_iterate() {
+        for (int j = 0; j < n_; ++j) vcopy(xp_[j], rx_[j]);
+        normalize_all(xp_);
+        for (int j = 0; j < n_; ++j) HC_LANES {
+                vt_[j].re[l] = xp_[j].re[l];
+                vt_[j].im[l] = -xp_[j].im[l];
+            }
+        eval_HJ(rc_, xp_, vt_, H_, LUt_);
+        bool ok[W], newton[W], evaluated[W];
+        lu_factor(LUt_, pivt_, invt_, ok);
+        for (int j = 0; j < n_; ++j) vneg(d1_[j], H_[j]);
+        lu_solve(LUt_, pivt_, invt_, d1_);
+        double r1[W];
+        group_norm_max(d1_, r1);
+        for (int r = 0; r < W; ++r) {
+            newton[r] = rbusy_[r] && ok[r] && std::isfinite(r1[r]);
+            evaluated[r] = rbusy_[r] && !newton[r];
+        }
+        const Mask<W> mn = mask_of<W>(newton), me = mask_of<W>(evaluated);
+        for (int j = 0; j < n_; ++j) {
+            Vc x = rx_[j], t;
+            vadd(t, xp_[j], d1_[j]);
+            vselect(x, mn, t);
+            vselect(x, me, xp_[j]);
+            rx_[j] = x;
+        }
+        for (int r = 0; r < W; ++r) {
+            if (!rbusy_[r]) continue;
+            Lane& ln = refining_[r];
+            bool end = !newton[r];
+            if (newton[r]) {
+                const double prev = ln.nstep;
+                ln.nstep = r1[r];
+                ++ln.iters;
+                // converged to rounding level, no longer contracting quadratically (the rounding
+                // floor, or a multiple root), or out of iterations
+                end = r1[r] <= s_.refine_tol || (ln.iters >= 2 && r1[r] > 0.25 * prev) ||
+                      ln.iters >= ln.job->refine_iterations;
+            } else {
+                ln.nstep = INFINITY;
+            }
+            if (!end) continue;
+            Report& rep = reports_[n_reports_++];
+            rep.lane = ln;
+            for (int j = 0; j < n_; ++j) rep.x[j] = lane(rx_[j], r);
+            if (!ln.job->quality)
+                for (int q = 0; q < T_; ++q) rep.c[q] = lane(rc_[q], r);
+            rbusy_[r] = false;
+            --n_refining_;
+            if (n_queued_ > 0) {   // the last queued takes the slot
+                Report& w = queued_[--n_queued_];
+                refining_[r] = w.lane;
+                rbusy_[r] = true;
+                for (int j = 0; j < n_; ++j) set_lane(rx_[j], r, w.x[j]);
+                for (int q = 0; q < T_; ++q) set_lane(rc_[q], r, w.c[q]);
+            }
+        }
+        while (n_reports_ >= W) report_quality();
+    }
+
+    // the quality report comes next: the lane's path waits for it in reports_ (with c0, the
+    // coefficients at its end, unless the job has quality coefficients) and the lane is free
+    void enter_quality(int l) {
+        Lane& ln = lanes_[l];
+        Report& r = reports_[n_reports_++];
+        r.lane = ln;
+        for (int j = 0; j < n_; ++j) r.x[j] = lane(x_[j], l);
+        if (!ln.job->quality)
+            for (int q = 0; q < T_; ++q) r.c[q] = lane(c0_[q], l);
+        ln.phase = IDLE;
+        ln.job = nullptr;
+    }
+
+    // The quality reports of the waiting paths, one in each lane: the residual max |H_k| and the
+    // Frobenius condition number at the point normalised, with orthogonal patch rows.  Uses the
+    // iteration's scratch (xp, ct, vt, H, the LUt factors), free between iterations.
+    void report_quality() {
+        const int k = std::min(n_reports_, W);
+        const double unit = 1.0 / std::sqrt(double(n_));
+        for (int l = 0; l < W; ++l) {
+            const Report* r = l < k ? &reports_[l] : nullptr;
+            const cx* c = r ? (r->lane.job->quality ? r->lane.job->quality : r->c.data()) : nullptr;
+            for (int j = 0; j < n_; ++j) set_lane(xp_[j], l, r ? r->x[j] : cx(unit));
+            for (int q = 0; q < T_; ++q) set_lane(ct_[q], l, c ? c[q] : cx());
+        }
+        normalize_all(xp_);
+        for (int j = 0; j < n_; ++j) HC_LANES {
+                vt_[j].re[l] = xp_[j].re[l];
+                vt_[j].im[l] = -xp_[j].im[l];
+            }
+        eval_HJ(ct_, xp_, vt_, H_, LUt_);
+        double fro[W], residual[W];
+        for (int l = 0; l < k; ++l) {
+            double f = 0.0, res = 0.0;
+            for (int q = 0; q < n_ * n_; ++q) f += norm2(lane(LUt_[q], l));
+            for (int q = 0; q < P_.m; ++q) {
+                const double a = abs(lane(H_[q], l));
+                if (!(a <= res)) res = a;
+            }
+            fro[l] = std::sqrt(f);
+            residual[l] = res;
+        }
+        bool ok[W];
+        lu_factor(LUt_, pivt_, invt_, ok);
+        double ifro[W];
+        inverse_frobenius(LUt_, pivt_, invt_, ifro);
+        for (int l = 0; l < k; ++l) {
+            const Lane& ln = reports_[l].lane;
+            Job* job = ln.job;
+            double cond = ok[l] ? fro[l] * ifro[l] : INFINITY;
+            if (!std::isfinite(cond)) cond = INFINITY;
+            if (job->residual) *job->residual = std::isfinite(residual[l]) ? residual[l] : INFINITY;
+            if (job->condition) *job->condition = cond;
+            if (job->newton_step) *job->newton_step = job->refine_iterations > 0 ? ln.nstep : 0.0;
+            lane_store(xp_, l, job->x);
+            done(ln, job);
+        }
+        for (int i = k; i < n_reports_; ++i) std::swap(reports_[i - k], reports_[i]);
+        n_reports_ -= k;
     }
 
     void finish(int l) {
         Lane& ln = lanes_[l];
         Job* job = ln.job;
         lane_store(x_, l, job->x);
+        ln.phase = IDLE;
+        ln.job = nullptr;
+        done(ln, job);
+    }
+
+    // a path's end: its point (in job->x) normalised, its state written, the source told
+    void done(const Lane& ln, Job* job) {
         normalize_groups(P_, job->x);
         if (job->state) {
             PathState& st = *job->state;
@@ -528,17 +729,15 @@ class LaneEngine {
             st.step = ln.h;
             st.t = ln.code == REACHED ? job->waypoints[job->n_segments] : ln.t0 + ln.tau * ln.dt;
         }
-        ln.phase = IDLE;
-        ln.job = nullptr;
         src_->finished(job);
     }
 
     // one lockstep iteration of every busy lane
     void iterate() {
-        bool any_track = false, any_quality = false;
+        bool any_track = false, other[W];
         for (int l = 0; l < W; ++l) {
             any_track = any_track || lanes_[l].phase == TRACK;
-            any_quality = any_quality || lanes_[l].phase == QUALITY;
+            other[l] = lanes_[l].phase != TRACK;
         }
         if (any_track) taylor();
         double hh[W];
@@ -559,20 +758,11 @@ class LaneEngine {
             predict(hh);
             for (int q = 0; q < T_; ++q) vaxpy(ct_[q], tn, cd_[q], ca_[q]);
         }
-        for (int l = 0; l < W; ++l) {
-            const Lane& ln = lanes_[l];
-            if (ln.phase == TRACK) continue;
-            for (int j = 0; j < n_; ++j) {
-                xp_[j].re[l] = x_[j].re[l];
-                xp_[j].im[l] = x_[j].im[l];
-            }
-            if (ln.phase == QUALITY && ln.job && ln.job->quality)
-                for (int q = 0; q < T_; ++q) set_lane(ct_[q], l, ln.job->quality[q]);
-            else
-                for (int q = 0; q < T_; ++q) {
-                    ct_[q].re[l] = c0_[q].re[l];
-                    ct_[q].im[l] = c0_[q].im[l];
-                }
+        // the other lanes (starting paths) are evaluated at their point with c0
+        const Mask<W> m_other = mask_of<W>(other);
+        if (mask_any<W>(m_other)) {
+            for (int j = 0; j < n_; ++j) vselect(xp_[j], m_other, x_[j]);
+            for (int q = 0; q < T_; ++q) vselect(ct_[q], m_other, c0_[q]);
         }
         normalize_all(xp_);
         for (int j = 0; j < n_; ++j) HC_LANES {
@@ -580,19 +770,6 @@ class LaneEngine {
                 vt_[j].im[l] = -xp_[j].im[l];
             }
         eval_HJ(ct_, xp_, vt_, H_, LUt_);
-        if (any_quality)
-            for (int l = 0; l < W; ++l) {
-                Lane& ln = lanes_[l];
-                if (ln.phase != QUALITY) continue;
-                double f = 0.0, r = 0.0;
-                for (int k = 0; k < n_ * n_; ++k) f += norm2(lane(LUt_[k], l));
-                for (int k = 0; k < P_.m; ++k) {
-                    const double a = abs(lane(H_[k], l));
-                    if (!(a <= r)) r = a;
-                }
-                ln.fro = std::sqrt(f);
-                ln.residual = r;
-            }
         bool ok[W];
         lu_factor(LUt_, pivt_, invt_, ok);
         for (int j = 0; j < n_; ++j) vneg(d1_[j], H_[j]);
@@ -606,53 +783,69 @@ class LaneEngine {
             lu_solve(LUt_, pivt_, invt_, d2_);
             group_norm_max(d2_, r2);
         }
-        double ifro[W];
-        if (any_quality) inverse_frobenius(LUt_, pivt_, invt_, ifro);
-        // accepted steps take this iteration's LU, pivots and coefficients; when no lane keeps
-        // its old ones (no rejection), the buffers are swapped whole instead of copied per lane
-        bool accept[W], all_take = true;
-        for (int l = 0; l < W; ++l) {
-            const Lane& ln = lanes_[l];
-            accept[l] = ln.phase == TRACK && ok[l] && std::isfinite(r1[l]) && r1[l] <= s_.max_correction &&
+        bool accept[W];
+        for (int l = 0; l < W; ++l)
+            accept[l] = lanes_[l].phase == TRACK && ok[l] && std::isfinite(r1[l]) && r1[l] <= s_.max_correction &&
                         std::isfinite(r2[l]) && (r2[l] <= s_.contraction * r1[l] || r2[l] <= s_.newton_tol);
-            all_take = all_take && !(ln.phase == TRACK && !accept[l]);
+        settle(accept, ok);
+        for (int l = 0; l < W; ++l) {
+            switch (lanes_[l].phase) {
+                case TRACK: step_done(l, accept[l], r1[l]); break;
+                case INIT: init_done(l, ok[l]); break;
+                default: break;
+            }
+        }
+    }
+
+    // The iteration's data moves, for all lanes at once.  Accepted steps and started paths
+    // take this iteration's LU, pivots and coefficients; when no lane keeps its old ones (no
+    // rejection), the buffers are swapped whole.  The points: x + d1 + d2 after an accepted
+    // step, the evaluated point (normalised) after a started path; the others keep theirs.
+    void settle(const bool* accept, const bool* ok) {
+        bool take[W], keep[W], evaluated[W];
+        bool all_take = true;
+        for (int l = 0; l < W; ++l) {
+            const int ph = lanes_[l].phase;
+            take[l] = accept[l] || (ph == INIT && ok[l]);
+            keep[l] = ph == TRACK && !accept[l];
+            all_take = all_take && !keep[l];
+            evaluated[l] = ph == INIT && ok[l];
         }
         if (all_take) {
             std::swap(LUc_, LUt_);
             std::swap(invc_, invt_);
             std::swap(pivc_, pivt_);
             std::swap(c0_, ct_);
-            if (any_track)
-                for (int j = 0; j < n_; ++j) vadd(x_[j], xq_[j], d2_[j]);
-        }
-        for (int l = 0; l < W; ++l) {
-            switch (lanes_[l].phase) {
-                case TRACK: step_done(l, accept[l], r1[l], !all_take); break;
-                case INIT: init_done(l, ok[l], !all_take); break;
-                case REFINE: refine_done(l, ok[l], r1[l]); break;
-                case QUALITY: quality_done(l, ok[l], ifro[l]); break;
-                default: break;
+        } else {
+            const Mask<W> m = mask_of<W>(take);
+            if (mask_any<W>(m)) {
+                for (int k = 0; k < n_ * n_; ++k) vselect(LUc_[k], m, LUt_[k]);
+                for (int k = 0; k < n_; ++k) vselect(invc_[k], m, invt_[k]);
+                for (int l = 0; l < W; ++l)
+                    if (take[l])
+                        for (int k = 0; k < n_; ++k) pivc_[k * W + l] = pivt_[k * W + l];
+                for (int q = 0; q < T_; ++q) vselect(c0_[q], m, ct_[q]);
             }
         }
+        const Mask<W> ms = mask_of<W>(accept), me = mask_of<W>(evaluated);
+        const bool any_s = mask_any<W>(ms), any_e = mask_any<W>(me);
+        if (!any_s && !any_e) return;
+        for (int j = 0; j < n_; ++j) {
+            Vc x = x_[j], t;
+            if (any_s) {
+                vadd(t, xq_[j], d2_[j]);
+                vselect(x, ms, t);
+            }
+            if (any_e) vselect(x, me, xp_[j]);
+            x_[j] = x;
+        }
     }
 
-    // this lane takes the iteration's factors and coefficients (when they were not swapped whole)
-    void take_factors(int l) {
-        lane_copy(LUc_, LUt_, l);
-        lane_copy(invc_, invt_, l);
-        for (int k = 0; k < n_; ++k) pivc_[k * W + l] = pivt_[k * W + l];
-    }
-
-    void step_done(int l, bool ok, double r1, bool copy) {
+    void step_done(int l, bool ok, double r1) {
         Lane& ln = lanes_[l];
         const Settings& s = s_;
         ++ln.steps;
         if (ok) {
-            if (copy) {
-                for (int j = 0; j < n_; ++j) set_lane(x_[j], l, lane(xq_[j], l) + lane(d2_[j], l));
-                take_factors(l);
-                lane_copy(c0_, ct_, l);
-            }
             ln.tau = ln.last ? 1.0 : ln.tau + ln.hh;
             ++ln.accepted;
             const double ideal = s.safety * std::pow(s.target_correction / std::max(r1, 1e-300), expo_);
@@ -683,47 +876,17 @@ class LaneEngine {
         }
     }
 
-    void init_done(int l, bool lu_ok, bool copy) {
+    void init_done(int l, bool lu_ok) {
         Lane& ln = lanes_[l];
         if (!lu_ok) {
             ln.code = FAILED;
             finish(l);
             return;
         }
-        if (copy) take_factors(l);     // (c0 and ct agree for this lane: nothing else to take)
-        lane_copy(x_, xp_, l);
         ln.phase = TRACK;
     }
 
-    void refine_done(int l, bool lu_ok, double r1) {
-        Lane& ln = lanes_[l];
-        if (!lu_ok || !std::isfinite(r1)) {
-            ln.nstep = INFINITY;
-            lane_copy(x_, xp_, l);
-            ln.phase = QUALITY;
-            return;
-        }
-        for (int j = 0; j < n_; ++j) set_lane(x_[j], l, lane(xp_[j], l) + lane(d1_[j], l));
-        const double prev = ln.nstep;
-        ln.nstep = r1;
-        ++ln.iters;
-        // converged to rounding level, no longer contracting quadratically (the rounding floor,
-        // or a multiple root), or out of iterations
-        if (r1 <= s_.refine_tol || (ln.iters >= 2 && r1 > 0.25 * prev) || ln.iters >= ln.job->refine_iterations)
-            ln.phase = QUALITY;
-    }
 
-    void quality_done(int l, bool lu_ok, double ifro) {
-        Lane& ln = lanes_[l];
-        Job* job = ln.job;
-        lane_copy(x_, xp_, l);
-        double cond = lu_ok ? ln.fro * ifro : INFINITY;
-        if (!std::isfinite(cond)) cond = INFINITY;
-        if (job->residual) *job->residual = std::isfinite(ln.residual) ? ln.residual : INFINITY;
-        if (job->condition) *job->condition = cond;
-        if (job->newton_step) *job->newton_step = job->refine_iterations > 0 ? ln.nstep : 0.0;
-        finish(l);
-    }
 };
 
 }  // namespace
