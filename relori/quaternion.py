@@ -47,6 +47,7 @@ import numpy as np
 
 __all__ = [
     "as_generator",
+    "check_seed",
     "identity",
     "multiply",
     "conjugate",
@@ -75,7 +76,7 @@ __all__ = [
 # helpers
 
 
-def as_generator(rng=None) -> np.random.Generator:
+def as_generator(rng=None, name: str = "rng") -> np.random.Generator:
     """Turn a seed-like argument into a ``numpy.random.Generator``.
 
     Parameters
@@ -84,6 +85,9 @@ def as_generator(rng=None) -> np.random.Generator:
         ``None`` draws fresh entropy from the OS (not reproducible); an int
         (>= 0) or ``SeedSequence`` seeds a new PCG64 generator; a ``Generator``
         is returned unchanged (and is advanced by whoever uses it).
+    name : str, default "rng"
+        The caller's name of the argument, for the error message (e.g.
+        ``"seed"``).
 
     Returns
     -------
@@ -92,7 +96,8 @@ def as_generator(rng=None) -> np.random.Generator:
     Raises
     ------
     ValueError
-        If ``rng`` is of another type or is a negative int.
+        If ``rng`` is of another type (a bool too) or is a negative int; the
+        message names ``name``.
 
     Examples
     --------
@@ -103,15 +108,44 @@ def as_generator(rng=None) -> np.random.Generator:
     """
     if isinstance(rng, np.random.Generator):
         return rng
-    if rng is None or isinstance(rng, np.random.SeedSequence):
-        return np.random.default_rng(rng)
-    if isinstance(rng, numbers.Integral) and not isinstance(rng, bool):
-        if rng < 0:
-            raise ValueError(f"rng must be a non-negative int seed, got {rng}")
-        return np.random.default_rng(int(rng))
+    check_seed(rng, name)
+    return np.random.default_rng(None if rng is None else rng if isinstance(rng, np.random.SeedSequence)
+                                 else int(rng))
+
+
+def check_seed(seed, name: str = "seed") -> None:
+    """Raise unless ``seed`` is accepted by :func:`as_generator` (nothing is drawn).
+
+    Parameters
+    ----------
+    seed : object
+        The value to check: None, an int >= 0 (not a bool), a
+        ``numpy.random.SeedSequence`` or a ``numpy.random.Generator``.
+    name : str, default "seed"
+        The caller's name of the argument, for the error message.
+
+    Raises
+    ------
+    ValueError
+        Naming ``name``: a negative int, or a value of another type.
+
+    Examples
+    --------
+    >>> check_seed(3)
+    >>> check_seed(-1)
+    Traceback (most recent call last):
+    ...
+    ValueError: seed must be a non-negative int, got -1
+    """
+    if seed is None or isinstance(seed, (np.random.Generator, np.random.SeedSequence)):
+        return
+    if isinstance(seed, numbers.Integral) and not isinstance(seed, bool):
+        if seed < 0:
+            raise ValueError(f"{name} must be a non-negative int, got {seed}")
+        return
     raise ValueError(
-        "rng must be None, an int seed, a numpy.random.SeedSequence or a "
-        f"numpy.random.Generator, got {type(rng).__name__}"
+        f"{name} must be None, a non-negative int, a numpy.random.SeedSequence or a "
+        f"numpy.random.Generator, got {type(seed).__name__} {seed!r:.40}"
     )
 
 
@@ -136,6 +170,14 @@ def _as_array(x, name: str, last: int, *, allow_complex: bool = True) -> np.ndar
             f"{name} must have shape (..., {last}), got shape {a.shape}"
         )
     return a
+
+
+def _check_nonzero(qq, name: str) -> None:
+    """Refuse ``q . q == 0`` (a zero quaternion, or a complex one of zero square) before dividing by it."""
+    zero = np.asarray(qq) == 0
+    if np.any(zero):
+        at = f" at index {tuple(int(i) for i in np.argwhere(zero)[0])}" if zero.ndim else ""
+        raise ValueError(f"{name} must be non-zero: q . q = 0{at} defines no rotation")
 
 
 def _vec(q: np.ndarray):
@@ -313,14 +355,19 @@ def normalize(q) -> np.ndarray:
     >>> print(normalize([0.0, 0.0, 3.0, 4.0]))
     [0.  0.  0.6 0.8]
     """
-    q = _as_array(q, "q", 4)
+    return _normalize(q, "q")
+
+
+def _normalize(q, name: str) -> np.ndarray:
+    """:func:`normalize`, the messages naming the caller's argument ``name``."""
+    q = _as_array(q, name, 4)
     if not np.all(np.isfinite(q)):
-        raise ValueError("q must be finite (no NaN or inf)")
+        raise ValueError(f"{name} must be finite (no NaN or inf)")
     # Scale by the largest component first so that tiny or huge inputs neither
     # underflow nor overflow in the sum of squares.
     scale = np.max(np.abs(q), axis=-1, keepdims=True)
     if np.any(scale == 0):
-        raise ValueError("q must be non-zero to be normalised")
+        raise ValueError(f"{name} must be non-zero to be normalised")
     s = q / scale
     return s / np.linalg.norm(s, axis=-1, keepdims=True)
 
@@ -478,6 +525,11 @@ def rotate(q, v) -> np.ndarray:
     -------
     ndarray, shape (..., 3)
 
+    Raises
+    ------
+    ValueError
+        If a ``q`` has ``q . q = 0`` (zero, or complex isotropic).
+
     Notes
     -----
     Conventions: In relori ``rotate(q, l)`` maps a left-camera vector ``l`` into the right
@@ -498,6 +550,7 @@ def rotate(q, v) -> np.ndarray:
     w = q[..., :1]
     u = q[..., 1:]
     qq = np.sum(q * q, axis=-1, keepdims=True)
+    _check_nonzero(qq[..., 0], "q")
     # IJCV (43): (w^2 - u.u) v + 2 (u.v) u + 2 w (u x v)
     uv = np.sum(u * v, axis=-1, keepdims=True)
     uu = np.sum(u * u, axis=-1, keepdims=True)
@@ -522,6 +575,12 @@ def to_matrix(q, *, normalize: bool = True) -> np.ndarray:
     -------
     ndarray, shape (..., 3, 3)
         ``R`` with ``R @ v == rotate(q, v)``.
+
+    Raises
+    ------
+    ValueError
+        With ``normalize``, if a ``q`` has ``q . q = 0`` (zero, or complex
+        isotropic): it defines no rotation.
 
     Notes
     -----
@@ -552,7 +611,9 @@ def to_matrix(q, *, normalize: bool = True) -> np.ndarray:
         axis=-2,
     )
     if normalize:
-        R = R / (ww + xx + yy + zz)[..., None, None]
+        qq = ww + xx + yy + zz
+        _check_nonzero(qq, "q")
+        R = R / qq[..., None, None]
     return R
 
 
@@ -941,7 +1002,7 @@ def angle_between(p, q) -> np.ndarray:
     >>> print(round(float(angle_between(p, -q)), 12))
     0.5
     """
-    p = normalize(_as_array(p, "p", 4, allow_complex=False))
-    q = normalize(_as_array(q, "q", 4, allow_complex=False))
+    p = _normalize(_as_array(p, "p", 4, allow_complex=False), "p")
+    q = _normalize(_as_array(q, "q", 4, allow_complex=False), "q")
     rel = multiply(p, conjugate(q))
     return 2.0 * np.arctan2(np.linalg.norm(rel[..., 1:], axis=-1), np.abs(rel[..., 0]))
