@@ -115,7 +115,7 @@ from relori.iterative import (
     best_baseline,
     refine_many,
 )
-from relori.rays import RayPairs
+from relori.rays import RayPairs, _check_radians
 
 __all__ = ["SEED_KINDS", "ESTIMATE_STATUS", "ESTIMATE_WARNINGS", "LEAVE_ONE_OUT_METHODS",
            "ROBUST_COSTS", "ROBUST_PRESETS", "LeaveOneOut", "RobustOptions", "RobustReport",
@@ -1719,7 +1719,9 @@ def relative_orientation(left, right=None, *, seeds: str = "five_point", seed=No
         Naming the argument: rays not of shape (n, 3), not finite, zero,
         unequal counts, ``n < 5`` or fewer than 5 distinct pairs
         (:func:`count_distinct_pairs`); unknown ``seeds``, ``scheme`` or
-        ``weights``; bad ``sigma``, ``n_subsets``, ``n_random``, ``loo_level``;
+        ``weights``; a bad ``seed``; bad ``sigma``, ``sigma_right`` (not
+        positive, or above :data:`relori.rays.MAX_SIGMA_RADIANS`, 0.05 rad:
+        a pixel value), ``n_subsets``, ``n_random``, ``loo_level``;
         ``robust=True`` with ``n < 6``, or without ``sigma`` on data whose
         noise level the robust estimator cannot determine; bad
         ``robust_options``.
@@ -1772,10 +1774,14 @@ def relative_orientation(left, right=None, *, seeds: str = "five_point", seed=No
     (True, True)
     """
     t0 = time.perf_counter()
+    quat.check_seed(seed, "seed")
     rays = _as_pairs(left, right)
     n = rays.n
     if n < 5:
         raise ValueError(f"left and right must contain at least 5 ray pairs, got {n}")
+    for name, s in (("sigma", sigma), ("sigma_right", sigma_right)):
+        if s is not None:
+            _check_radians(_check_sigma(s, name, n), name)
     n_distinct = count_distinct_pairs(rays)
     if n_distinct < 5:
         raise ValueError(f"left and right must contain at least 5 distinct ray pairs, got "
@@ -1802,7 +1808,7 @@ def relative_orientation(left, right=None, *, seeds: str = "five_point", seed=No
     S = _scheme(scheme)
     opts = prob.opts
     seed_rec = int(seed) if isinstance(seed, numbers.Integral) and not isinstance(seed, bool) else None
-    gen = quat.as_generator(seed)
+    gen = quat.as_generator(seed, "seed")
 
     if seeds == "five_point" and options is None:
         # Abandoning slow paths (Rev 2.2) relies on "the minimum ... will almost
@@ -1926,7 +1932,7 @@ def _relative_orientation_robust(t0, rays, *, seeds, seed, scheme, weights, sigm
     S = _scheme(scheme)
     mode = five_point_mode
     seed_rec = int(seed) if isinstance(seed, numbers.Integral) and not isinstance(seed, bool) else None
-    gen = quat.as_generator(seed)
+    gen = quat.as_generator(seed, "seed")
     if ro.cost != "lmeds" and not prob.sigma_given and sigma_right is not None:
         raise ValueError("sigma_right needs sigma")
     opts = prob.opts

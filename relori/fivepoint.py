@@ -83,9 +83,16 @@ from . import coplanarity, quaternion as quat, solutions as sol
 from .rays import RayPairs, _finite_real, _is_unit, _unit_rays, synthetic_scene
 
 __all__ = ["five_point_system", "bq_system", "solve_five_point", "solve_five_point_batch",
-           "FivePointResult", "MODES"]
+           "FivePointResult", "MODES", "MAX_DIGITS"]
 
 MODES = ("parameter", "symmetric", "linear_product")
+
+#: Most digits ``solve_five_point(..., digits=...)`` polishes to.  The mpmath polish of the 20
+#: roots took, ad hoc on a shared 2-core machine (``synthetic_scene(5, rng=1)``, one call each):
+#: 0.1 s at 16 digits, 1.1 s at 400, 3.5 s at 1600, 7.9 s at 3200 and 30 s at 6400 -- growing
+#: faster than the digits -- so 2000 digits (about 5 s) bounds a call to seconds, where
+#: ``digits=100000`` ran for many minutes.
+MAX_DIGITS = 2000
 _GROUPS = (tuple(range(4)), tuple(range(4, 8)))
 _SWAP = np.array([4, 5, 6, 7, 0, 1, 2, 3])
 _GROUP_OF = np.array([0, 0, 0, 0, 1, 1, 1, 1])
@@ -164,6 +171,24 @@ def bq_system(rays) -> PolynomialSystem:
     -------
     PolynomialSystem
         Affine groups ``(b0, b1, b2)``, ``(q0, q1, q2, q3)``.
+
+    Raises
+    ------
+    ValueError
+        If ``rays`` is not a :class:`~relori.rays.RayPairs` of five pairs.
+
+    Examples
+    --------
+    The true unit baseline and rotation of a noise-free scene are a root:
+
+    >>> from relori.rays import synthetic_scene
+    >>> s = synthetic_scene(5, rng=1)
+    >>> f = bq_system(s.rays)
+    >>> f.degrees.tolist()
+    [3, 3, 3, 3, 3, 2, 2]
+    >>> x = np.concatenate([s.b / np.linalg.norm(s.b), s.q])
+    >>> bool(np.abs(f.evaluate(x)).max() < 1e-12)
+    True
     """
     rays = _check_rays(rays)
     # R(q)_ac = q^T Q[a, c] q from IJCV (53), extracted numerically
@@ -752,12 +777,23 @@ def _with_threads(options, threads):
 def _check_options(mode, digits, chunk_size, threads):
     if mode not in MODES:
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
-    if digits is not None and (not isinstance(digits, (int, np.integer)) or digits < 16):
-        raise ValueError(f"digits must be an integer >= 16, got {digits!r}")
+    if digits is not None and (not isinstance(digits, (int, np.integer)) or isinstance(digits, bool)
+                               or not 16 <= digits <= MAX_DIGITS):
+        raise ValueError(f"digits must be an integer from 16 to MAX_DIGITS = {MAX_DIGITS}, got {digits!r}")
     if not (isinstance(chunk_size, (int, np.integer)) and chunk_size >= 1):
         raise ValueError(f"chunk_size must be a positive integer, got {chunk_size!r}")
     if threads is not None and not (isinstance(threads, (int, np.integer)) and threads >= 1):
         raise ValueError(f"threads must be a positive integer or None, got {threads!r}")
+
+
+def _check_call(seed, certify, real_tol):
+    """The arguments of every mode: ``seed`` (checked, not drawn from), ``certify``, ``real_tol``."""
+    quat.check_seed(seed, "seed")
+    if not isinstance(certify, (bool, np.bool_)):
+        raise ValueError(f"certify must be True or False, got {type(certify).__name__} {certify!r:.40}")
+    if not isinstance(real_tol, (float, int, np.floating, np.integer)) or isinstance(real_tol, (bool, np.bool_)) \
+            or not 0 < real_tol < 1:
+        raise ValueError(f"real_tol must be a number in (0, 1) (a relative imaginary part), got {real_tol!r:.40}")
 
 
 def solve_five_point_batch(left, right=None, *, seed=None, mode: str = "parameter",
@@ -791,8 +827,10 @@ def solve_five_point_batch(left, right=None, *, seed=None, mode: str = "paramete
     ValueError
         Naming the argument: rays that are complex, not of shape (N, 5, 3)
         (or (5, 3)), of different shapes, not finite or zero (with the
-        index of the first such ray); a bad ``mode``, ``digits``,
-        ``chunk_size``, ``threads`` or ``options``.
+        index of the first such ray), boolean; a bad ``seed`` (in every
+        mode, also where nothing is drawn from it), ``mode``, ``certify``
+        (not a bool), ``real_tol`` (not in (0, 1)), ``digits`` (not in 16 ..
+        :data:`MAX_DIGITS`), ``chunk_size``, ``threads`` or ``options``.
 
     Examples
     --------
@@ -806,6 +844,7 @@ def solve_five_point_batch(left, right=None, *, seed=None, mode: str = "paramete
     t0 = time.perf_counter()
     L, Rr, batched = _as_ray_arrays(left, right)
     _check_options(mode, digits, chunk_size, threads)
+    _check_call(seed, certify, real_tol)
     # the parameter mode draws nothing unless a repair needs fresh gammas
     rng = as_generator(seed) if mode != "parameter" or isinstance(seed, np.random.Generator) else seed
     if mode == "parameter" and chunk_size < len(L):
@@ -928,19 +967,21 @@ def solve_five_point(left, right=None, *, seed=None, mode: str = "parameter", ce
     mode : {"parameter", "symmetric", "linear_product"}
         See the module docstring; all return the same solution set.
     certify : bool
-        Prove each solution (the compiled Krawczyk test in outward-rounded
+        True or False (other truthy values are refused).  Prove each solution (the compiled Krawczyk test in outward-rounded
         interval arithmetic; Smale's alpha test in exact rational arithmetic
         for any point it cannot certify), their distinctness and the realness
         of the real ones; 20 certified distinct roots prove the set complete
         (``complete``).
     digits : int, optional
-        Polish every solution in mpmath to this many digits (>= 16); the
-        mpmath points are in ``polished``.
+        Polish every solution in mpmath to this many digits (16 to
+        :data:`MAX_DIGITS` = 2000, about 5 s; the time grows faster than the
+        digits); the mpmath points are in ``polished``.
     options : homotopy.SolverOptions, optional
         Tracker, endgame and repair settings; default :data:`OPTIONS` (the
         :data:`~homotopy.tracker.FAST` tracker).
     real_tol : float
-        Relative imaginary part below which a solution counts as real.
+        Relative imaginary part below which a solution counts as real, in
+        (0, 1).
     threads : int, optional
         Threads of the compiled tracker (default: every core of the process).
 
@@ -952,7 +993,8 @@ def solve_five_point(left, right=None, *, seed=None, mode: str = "parameter", ce
     ------
     ValueError
         Naming the argument if the input is not five real, finite, non-zero
-        ray pairs (complex rays are refused, not cast), or an option is bad.
+        ray pairs (complex and boolean rays are refused, not cast), or an
+        option is bad (``seed`` is checked in every mode).
 
     Notes
     -----

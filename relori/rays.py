@@ -63,7 +63,9 @@ def _finite_real(x, name: str) -> np.ndarray:
         raise ValueError(f"{name} must be array-like: {exc}") from None
     if np.iscomplexobj(a):
         raise ValueError(f"{name} must be real, got a complex array")
-    if not (np.issubdtype(a.dtype, np.number) or a.dtype == bool):
+    if a.dtype == bool:            # True/False are no coordinates: a mask passed by mistake
+        raise ValueError(f"{name} must be a real numeric array, got a boolean array")
+    if not np.issubdtype(a.dtype, np.number):
         raise ValueError(f"{name} must be a numeric array, got dtype {a.dtype}")
     a = a.astype(np.float64)
     return a
@@ -129,13 +131,28 @@ def _validate_rays(x, name: str) -> np.ndarray:
     return a
 
 
+#: Largest relative rounding error accepted in ``K[2, 2] = 1`` (a few roundings of a matrix
+#: divided by its own ``K[2, 2]``, or read from a text file).
+_K22_TOL = 16 * np.finfo(float).eps
+
+#: Largest condition number of ``diag(1/f, 1/f, 1) K``, ``f = sqrt(fx fy)``, accepted by
+#: :func:`_validate_K`: the pixel unit divided out, ``1e12`` leaves 4 digits of a ray.
+_K_COND_MAX = 1e12
+
+
 def _validate_K(K, name: str) -> np.ndarray:
-    """A pinhole intrinsic matrix ``[[fx, s, cx], [0, fy, cy], [0, 0, w]]``, ``fx, fy, w > 0``.
+    """A pinhole intrinsic matrix ``[[fx, s, cx], [0, fy, cy], [0, 0, 1]]``, ``fx, fy > 0``.
 
     The focal lengths (principal distances) must be positive: a negative one
     mirrors the image, so the rays would belong to a camera looking along
     ``-z`` and every solution would be that of another scene.  A matrix with
-    non-zero entries below the diagonal (e.g. a transposed ``K``) is refused.
+    non-zero entries below the diagonal (e.g. a transposed ``K``) is refused,
+    and so is ``K[2, 2] != 1`` beyond rounding (``16 eps``): a homogeneous
+    ``K`` scaled by ``w`` would be read as the focal lengths ``fx / w``.  The
+    conditioning test is of ``diag(1/f, 1/f, 1) K`` with ``f = sqrt(fx fy)``,
+    so it does not depend on the pixel unit (pixels and ``K`` scaled
+    together give the same rays and the same verdict); it refuses
+    anisotropic or near-degenerate matrices (condition above ``1e12``).
     """
     a = _finite_real(K, name)
     if a.shape != (3, 3):
@@ -149,16 +166,51 @@ def _validate_K(K, name: str) -> np.ndarray:
             f"{name} must be upper triangular, [[fx, s, cx], [0, fy, cy], [0, 0, 1]], "
             f"got {name}[{i}, {j}] = {float(a[i, j])!r} (a transposed K?)"
         )
-    for (i, what) in ((0, "focal length fx"), (1, "focal length fy"), (2, "entry")):
+    for (i, what) in ((0, "focal length fx"), (1, "focal length fy")):
         if not a[i, i] > 0:
             raise ValueError(f"{name}: the {what} {name}[{i}, {i}] must be positive, "
                              f"got {float(a[i, i])!r}")
-    cond = np.linalg.cond(a)
-    if not np.isfinite(cond) or cond > 1e12:
+    if not abs(a[2, 2] - 1.0) <= _K22_TOL:
+        raise ValueError(f"{name} must have the third row [0, 0, 1], got {name}[2, 2] = {float(a[2, 2])!r} "
+                         f"(divide {name} by {name}[2, 2] if it is a homogeneous scaling)")
+    f = np.sqrt(a[0, 0]) * np.sqrt(a[1, 1])
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        cond = np.linalg.cond(a * np.array([[1 / f], [1 / f], [1.0]]))
+    if not np.isfinite(cond) or cond > _K_COND_MAX:
         raise ValueError(
-            f"{name} is singular or numerically singular (condition number {cond:.3g})"
+            f"{name} is singular or numerically singular (condition number {cond:.3g} "
+            f"with the focal length sqrt(fx fy) = {f:.3g} divided out)"
         )
     return a
+
+
+#: ``sigma`` (radians) above this is taken for a pixel value and refused: 0.05 rad (2.9 deg)
+#: per ray is 40 px at a focal length of 800 px, far beyond any feature matcher's noise.
+MAX_SIGMA_RADIANS = 0.05
+
+
+def _check_radians(a, name):
+    """Refuse an angular standard deviation ``a`` (radians) above :data:`MAX_SIGMA_RADIANS`."""
+    if np.any(np.asarray(a) > MAX_SIGMA_RADIANS):
+        raise ValueError(
+            f"{name} is in radians (the angular standard deviation of a ray direction); "
+            f"{float(np.max(a)):g} > {MAX_SIGMA_RADIANS} cannot be one -- a pixel value? "
+            f"Divide by the focal length, or use estimate_relative_pose(..., sigma_px=...)")
+
+
+def _max_sigma_px(K) -> float:
+    """Largest pixel noise whose angular standard deviation stays within :data:`MAX_SIGMA_RADIANS`.
+
+    A pixel's ray moves by ``sigma_px`` times the RMS singular value of the
+    Jacobian of the unit ray ``v / |v|``, ``v = K^-1 (x, y, 1)``
+    (:func:`relori.robust.estimate_relative_pose`): ``(I - u u^T) K^-1[:, :2] /
+    |v|``, whose Frobenius norm is at most that of ``K^-1[:2, :2]`` (``|v| >=
+    1``, the projector shrinks), reached at the principal point.  The bound
+    is ``MAX_SIGMA_RADIANS / sqrt(|K^-1[:2, :2]|_F^2 / 2)``, about
+    ``0.05 f`` (40 px at ``f = 800``).
+    """
+    Kinv = np.linalg.inv(K)[:2, :2]
+    return MAX_SIGMA_RADIANS / float(np.sqrt(0.5 * np.sum(Kinv * Kinv)))
 
 
 def _validate_pixels(x, name: str) -> np.ndarray:
@@ -452,8 +504,10 @@ def from_pixels(left_px, right_px, K_left, K_right=None) -> RayPairs:
         Naming the argument: pixels not of shape (n, 2), complex or not
         finite, the two pixel arrays of different n, ``K`` not 3x3, complex,
         not finite, not upper triangular, with a focal length (``K[0, 0]``,
-        ``K[1, 1]``) or ``K[2, 2]`` that is not positive, or singular
-        (condition number above 1e12).
+        ``K[1, 1]``) that is not positive, ``K[2, 2]`` other than 1 (beyond
+        ``16 eps``), or singular (condition number of ``K`` with its focal
+        length ``sqrt(fx fy)`` divided out above 1e12: independent of the
+        pixel unit).
 
     Notes
     -----

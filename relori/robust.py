@@ -94,7 +94,7 @@ from relori import quaternion as quat
 from relori import solutions as _sol
 from relori.estimate import _curvature_fails, _likelihood_rise, _quantile, count_distinct_pairs
 from relori.iterative import _check_sigma as _check_sigma_iterative
-from relori.rays import _validate_K, _validate_pixels, _validate_rays
+from relori.rays import MAX_SIGMA_RADIANS, _check_radians, _max_sigma_px, _validate_K, _validate_pixels, _validate_rays
 
 __all__ = ["ROBUST_STATUS", "RobustPoseResult", "estimate_relative_pose", "robust_orientation",
            "required_iterations", "default_max_iterations", "sampson_errors"]
@@ -112,9 +112,6 @@ ROBUST_STATUS = {
     5: "the inliers are not significant: wrong models reach as many on these data by chance",
     -1: "no real positive five-point solution in any subset drawn",
 }
-
-#: ``sigma`` (radians) above this is taken for a pixel value and refused.
-MAX_SIGMA_RADIANS = 0.05
 
 _SAMPLE = 5
 _MIN_ROUND = 8         # first round: few subsets suffice without outliers
@@ -680,14 +677,6 @@ def _check_sigma(s, name, n):
     return np.broadcast_to(_check_sigma_iterative(s, name, n), (n,)).astype(float)
 
 
-def _check_radians(a, name):
-    if np.any(a > MAX_SIGMA_RADIANS):
-        raise ValueError(
-            f"{name} is in radians (the angular standard deviation of a ray direction); "
-            f"{float(np.max(a)):g} > {MAX_SIGMA_RADIANS} cannot be one -- a pixel value? "
-            f"Divide by the focal length, or use estimate_relative_pose(..., sigma_px=...)")
-
-
 def _check_unit_interval(x, name):
     if not isinstance(x, numbers.Real) or isinstance(x, bool) or not (0.0 < float(x) < 1.0):
         raise ValueError(f"{name} must be a number in (0, 1), got {x!r}")
@@ -854,6 +843,7 @@ def robust_orientation(rays_left, rays_right, *, sigma=None, sigma_right=None,
     True
     """
     t_start = time.perf_counter()
+    quat.check_seed(seed, "seed")
     L = _validate_rays(rays_left, "rays_left")
     Rr = _validate_rays(rays_right, "rays_right")
     if L.shape[0] != Rr.shape[0]:
@@ -891,7 +881,7 @@ def robust_orientation(rays_left, rays_right, *, sigma=None, sigma_right=None,
             raise ValueError(f"quality must be a finite real array of shape ({n},)")
         order = np.argsort(-qa.astype(float), kind="stable")
     seed_rec = seed if isinstance(seed, (numbers.Integral, type(None))) else None
-    gen = quat.as_generator(seed)
+    gen = quat.as_generator(seed, "seed")
 
     vl, vr = sl ** 2, sr ** 2
     T = threshold * max_scale
@@ -1564,6 +1554,11 @@ def _pure_rotation(L, Rr, sl, sr, z, level=1e-3):
 
 
 # --------------------------------------------------------------------------- pixels
+#: The keyword options :func:`estimate_relative_pose` passes on to :func:`robust_orientation`.
+_ORIENTATION_OPTIONS = ("threshold", "max_scale", "batch_size", "sprt", "local_optimization", "max_std",
+                        "min_iterations")
+
+
 def estimate_relative_pose(points1, points2, K1, K2=None, *, sigma_px: float = 1.0,
                            confidence: float = 0.9999, max_iterations: int = None, quality=None,
                            seed=None, refine: bool = True, **options) -> RobustPoseResult:
@@ -1575,7 +1570,7 @@ def estimate_relative_pose(points1, points2, K1, K2=None, *, sigma_px: float = 1
         Pixel coordinates in the first (left) and second (right) image.
     K1 : array_like (3, 3)
         Intrinsic matrix of the first camera (upper triangular, positive
-        focal lengths and ``K[2, 2] > 0``).
+        focal lengths and the third row ``[0, 0, 1]``).
     K2 : array_like (3, 3), optional
         Of the second camera; default ``K1``.
     sigma_px : float, default 1.0
@@ -1598,7 +1593,12 @@ def estimate_relative_pose(points1, points2, K1, K2=None, *, sigma_px: float = 1
     ValueError
         Naming the argument: pixels not (n, 2) finite, ``K`` not a pinhole
         intrinsic matrix with positive focal lengths, ``sigma_px`` not positive
-        and finite, and as :func:`robust_orientation`.
+        and finite or above ``0.05`` focal lengths (``MAX_SIGMA_RADIANS`` per
+        ray at the principal point: 40 px at ``f = 800``, a wrong unit rather
+        than a noise level), and as :func:`robust_orientation`.
+    TypeError
+        For a keyword that is neither a parameter nor one of ``**options``
+        (the message lists them).
 
     Notes
     -----
@@ -1628,6 +1628,11 @@ def estimate_relative_pose(points1, points2, K1, K2=None, *, sigma_px: float = 1
     >>> bool(np.allclose(res.t, -s.b / np.linalg.norm(s.b), atol=0.05))
     True
     """
+    unknown = sorted(set(options) - set(_ORIENTATION_OPTIONS))
+    if unknown:
+        raise TypeError(f"estimate_relative_pose() got an unexpected keyword argument {unknown[0]!r}; "
+                        f"the options of robust_orientation it accepts are {', '.join(_ORIENTATION_OPTIONS)}")
+    quat.check_seed(seed, "seed")
     p1 = _validate_pixels(points1, "points1")
     p2 = _validate_pixels(points2, "points2")
     if p1.shape[0] != p2.shape[0]:
@@ -1638,6 +1643,13 @@ def estimate_relative_pose(points1, points2, K1, K2=None, *, sigma_px: float = 1
     if not isinstance(sigma_px, numbers.Real) or isinstance(sigma_px, bool) \
             or not np.isfinite(sigma_px) or sigma_px <= 0:
         raise ValueError(f"sigma_px must be a positive finite number (pixels), got {sigma_px!r}")
+    for name, K in (("K1", Ka), ("K2", Kb)):
+        top = _max_sigma_px(K)
+        if sigma_px > top:
+            raise ValueError(
+                f"sigma_px is the pixel noise; {float(sigma_px):g} px is more than {top:.4g} px, "
+                f"{MAX_SIGMA_RADIANS} rad per ray at the focal length of {name} "
+                f"(fx = {K[0, 0]:g}, fy = {K[1, 1]:g}): no matcher's noise, a wrong unit?")
     L, sl = _rays_and_sigma(p1, Ka, float(sigma_px))
     Rr, sr = _rays_and_sigma(p2, Kb, float(sigma_px))
     return robust_orientation(L, Rr, sigma=sl, sigma_right=sr, confidence=confidence,

@@ -43,9 +43,12 @@ def _with(K0, i, j, v):
     (_with(K, 1, 1, -800.0), r"{name}: the focal length fy {name}\[1, 1\] must be positive, got -800.0"),
     (_with(K, 0, 0, 0.0), r"{name}: the focal length fx {name}\[0, 0\] must be positive, got 0.0"),
     (-K, r"{name}: the focal length fx {name}\[0, 0\] must be positive"),
-    (_with(K, 2, 2, -1.0), r"{name}: the entry {name}\[2, 2\] must be positive, got -1.0"),
+    (_with(K, 2, 2, -1.0), r"{name} must have the third row \[0, 0, 1\], got {name}\[2, 2\] = -1.0"),
+    (_with(K, 2, 2, 2.0), r"{name} must have the third row \[0, 0, 1\], got {name}\[2, 2\] = 2.0"),
+    (2.0 * K, r"{name} must have the third row \[0, 0, 1\], got {name}\[2, 2\] = 2.0"),
+    (_with(K, 2, 2, 1.0 + 1e-9), r"{name} must have the third row \[0, 0, 1\]"),
     (K.T, r"{name} must be upper triangular.*{name}\[2, 0\] = 320.0 \(a transposed K\?\)"),
-], ids=["fx<0", "fy<0", "fx=0", "-K", "K22<0", "transposed"])
+], ids=["fx<0", "fy<0", "fx=0", "-K", "K22<0", "K22=2", "2K", "K22=1+1e-9", "transposed"])
 def test_from_pixels_refuses_a_bad_intrinsic_matrix(name, Kbad, match):
     args = {"K_left": K, "K_right": K, name: Kbad}
     with pytest.raises(ValueError, match="^" + match.format(name=name)):
@@ -68,12 +71,28 @@ def test_negative_focal_length_elsewhere():
 
 
 def test_valid_intrinsics_still_accepted():
-    """Skew, unequal focal lengths and a scaled K are intrinsic matrices too (same rays)."""
+    """Skew, unequal focal lengths, K[2, 2] = 1 up to rounding, and any pixel unit are accepted."""
     Ks = np.array([[800.0, 2.0, 300.0], [0.0, 780.0, 250.0], [0.0, 0.0, 1.0]])
     a = from_pixels(PX, PX, Ks)
-    b = from_pixels(PX, PX, 2.0 * Ks)
-    assert np.abs(a.left - b.left).max() <= 8 * EPS
     assert (a.left[:, 2] > 0).all()
+    # K[2, 2] off 1 by a few roundings (K divided by its own K[2, 2]): accepted, the same rays
+    b = from_pixels(PX, PX, _with(Ks, 2, 2, 1.0 + 4 * EPS))
+    assert np.abs(a.left - b.left).max() <= 16 * EPS
+    # the pixel unit does not matter: pixels and the first two rows of K scaled by 1e12 or 1e-12
+    # give the same rays (to rounding) and are not called numerically singular
+    for u in (1e12, 1e-12):
+        Ku = Ks * np.array([[u], [u], [1.0]])
+        c = from_pixels(PX * u, PX * u, Ku)
+        assert np.abs(a.left - c.left).max() <= 16 * EPS
+
+
+def test_conditioning_of_K_ignores_the_pixel_unit():
+    """The test is of K with sqrt(fx fy) divided out: an anisotropic K is refused in any unit."""
+    for u in (1.0, 1e12):
+        bad = np.array([[800.0 * u, 0.0, 0.0], [0.0, 800e-13 * u, 0.0], [0.0, 0.0, 1.0]])
+        with pytest.raises(ValueError, match=r"^K_left is singular or numerically singular \(condition "
+                                             r"number 1e\+13 with the focal length"):
+            from_pixels(PX, PX, bad)
 
 
 # ----------------------------------------------------------------------------- complex rays
@@ -187,7 +206,7 @@ def test_empty_batch_is_an_empty_list():
     # the options are still checked
     with pytest.raises(ValueError, match="^mode must be one of"):
         solve_five_point_batch(e, e, mode="nope")
-    with pytest.raises(ValueError, match="^digits must be an integer >= 16"):
+    with pytest.raises(ValueError, match="^digits must be an integer from 16 to MAX_DIGITS"):
         solve_five_point_batch(e, e, digits=3)
     with pytest.raises(ValueError, match="^left and right must have the same shape"):
         solve_five_point_batch(e, UNIT_R)

@@ -172,7 +172,7 @@ K = camera_matrix()
         ({"K_left": np.eye(2)}, r"^K_left must be a 3x3 intrinsic matrix, got shape \(2, 2\)"),
         ({"K_left": np.eye(3)[:, :2]}, r"^K_left must be a 3x3"),
         ({"K_right": np.ones((3, 3))}, r"^K_right must be upper triangular.*K_right\[1, 0\] = 1.0"),
-        ({"K_right": np.diag([1.0, 1.0, 1e-14])}, "^K_right is singular"),
+        ({"K_right": np.diag([1.0, 1e-14, 1.0])}, "^K_right is singular"),
         ({"K_left": np.full((3, 3), np.nan)}, "^K_left must be finite"),
         ({"K_left": K + 1j}, "^K_left must be real"),
         ({"left_px": PX[:, :1]}, r"^left_px must have shape \(n, 2\)"),
