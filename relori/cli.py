@@ -36,7 +36,11 @@ Exit status
 -----------
 0 success; 1 ``demo`` did not find the truth; 2 bad input or usage, with a
 single line ``relori: error: ...`` on stderr and no traceback; 3 the solver
-reports failure (status in the output); 130 interrupted; 141 standard output
+reports failure (status in the output); 4 ``solve`` found a solution with a
+caveat (``success`` but status > 0: status 1 "ambiguous", several positive
+exact solutions of five pairs, of which the one printed is not determined by
+the data; status 2, the robust search's budget ran out before its
+confidence); 130 interrupted; 141 standard output
 closed early (``relori ... | head``): the command stops quietly, with the
 status of a program ended by SIGPIPE (128 + 13).  Set ``RELORI_DEBUG=1`` to
 see the traceback of an unexpected internal error.
@@ -54,7 +58,7 @@ import sys
 
 import numpy as np
 
-from .fivepoint import MODES
+from .fivepoint import MAX_DIGITS, MODES
 from .rays import _validate_K
 
 __all__ = ["main", "load_ray_pairs"]
@@ -62,14 +66,19 @@ __all__ = ["main", "load_ray_pairs"]
 MAX_JSON_DEPTH = 32
 """Deepest nesting of ``[`` and ``{`` accepted in a JSON input file."""
 
-_EPILOG = """\
+_INPUT_HELP = """\
 input: JSON {"left": [[x, y, z], ...], "right": ...} or {"left_px", "right_px", "K_left"[, "K_right"]};
   CSV with 6 columns (rays) or 4 (pixels, with --K), delimited by ';', ',' or tabs/spaces (sniffed
   per file); trailing delimiters, blank lines and '#' comments ignored; a first line with no number
   in it is a header (reported on stderr); FILE '-' reads standard input.
+"""
+_OUTPUT_HELP = """\
 --json: strict JSON; NaN and +-Infinity are written as null, complex numbers as [re, im].
 exit status: 0 ok; 1 demo missed the truth; 2 bad input or usage (one line "relori: error: ...");
-  3 solver reports failure; 130 interrupted; 141 output closed early (e.g. '| head'), quietly."""
+  3 solver reports failure; 4 solve: a solution with a caveat (status > 0, e.g. "ambiguous": several
+  positive exact solutions for 5 pairs, the one printed is not determined by the data); 130
+  interrupted; 141 output closed early (e.g. '| head'), quietly."""
+_EPILOG = _INPUT_HELP + _OUTPUT_HELP
 
 
 class _UsageError(Exception):
@@ -406,11 +415,37 @@ def _cmd_solve(args):
         _print_json(res.to_dict())
     else:
         print(res)
-    return 0 if res.success else 3
+    return (4 if res.status > 0 else 0) if res.success else 3
 
 
 # ---------------------------------------------------------------------------
 # the parser: one registration function per subcommand
+
+
+def _seed(text):
+    """``--seed``: a non-negative integer (argparse type)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {text!r}")
+    return value
+
+
+def _digits(text):
+    """``--digits``: an integer from 16 to :data:`relori.fivepoint.MAX_DIGITS` (argparse type)."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = None
+    if value is None or not 16 <= value <= MAX_DIGITS:
+        raise argparse.ArgumentTypeError(f"must be an integer from 16 to {MAX_DIGITS}, got {text!r}")
+    return value
+
+
+_CERTIFY_HELP = ("prove the solutions (Krawczyk test in interval arithmetic, then Smale's alpha test "
+                 "for any it cannot prove)")
 
 
 def _add_json(p):
@@ -427,10 +462,10 @@ def _add_file_input(p):
 
 def _add_demo(sub):
     d = sub.add_parser("demo", help="solve a random synthetic five-point scene and show the truth",
-                       epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
-    d.add_argument("--seed", type=int, default=0)
+                       epilog=_OUTPUT_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
+    d.add_argument("--seed", type=_seed, default=0)
     d.add_argument("--mode", default="parameter", choices=list(MODES))
-    d.add_argument("--certify", action="store_true", help="prove the solutions (alpha test)")
+    d.add_argument("--certify", action="store_true", help=_CERTIFY_HELP)
     _add_json(d)
     d.set_defaults(func=_cmd_demo)
 
@@ -442,10 +477,11 @@ def _add_fivepoint(sub):
     g = f.add_mutually_exclusive_group()
     g.add_argument("--scene", action="store_true", help="with --random: a synthetic scene (default)")
     g.add_argument("--rays", action="store_true", help="with --random: totally random ray directions")
-    f.add_argument("--seed", type=int, default=0)
+    f.add_argument("--seed", type=_seed, default=0)
     f.add_argument("--mode", default="parameter", choices=list(MODES))
-    f.add_argument("--certify", action="store_true", help="prove the solutions (alpha test)")
-    f.add_argument("--digits", type=int, default=None, help="polish to this many digits (mpmath)")
+    f.add_argument("--certify", action="store_true", help=_CERTIFY_HELP)
+    f.add_argument("--digits", type=_digits, default=None,
+                   help=f"polish to this many digits (mpmath; 16 to {MAX_DIGITS}, seconds at the most)")
     _add_json(f)
     f.set_defaults(func=_cmd_fivepoint)
 
@@ -466,7 +502,7 @@ def _add_solve(sub):
     s.add_argument("--leave-one-out", dest="leave_one_out", default="auto", choices=list(_LEAVE_ONE_OUT),
                    help="gross-error check refitting without each pair: n refinements of n pairs, "
                         "O(n^2) time; auto = on except with --robust (default auto)")
-    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--seed", type=_seed, default=0)
     _add_json(s)
     s.set_defaults(func=_cmd_solve)
 
@@ -526,7 +562,8 @@ def main(argv=None) -> int:
     int
         Exit status, see the module docstring: 0 success, 2 bad input or usage
         (after one line ``relori: error: ...`` on stderr), 3 solver failure,
-        141 standard output closed early.
+        4 a ``solve`` result with a caveat (e.g. ambiguous), 141 standard
+        output closed early.
 
     Examples
     --------

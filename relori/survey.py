@@ -55,6 +55,7 @@ the default starts a LocalCluster):
 from __future__ import annotations
 
 import hashlib
+import inspect
 import json
 import math
 import os
@@ -244,7 +245,7 @@ def _solve_chunk(spec):
 
 
 def _die_once(marker):
-    """Test hook (``survey(_fault=(marker, chunk))``): the first worker to reach the chunk
+    """Test hook (``_survey(..., fault=(marker, chunk))``): the first worker to reach the chunk
     creates ``marker`` and kills its own process, mid-chunk."""
     try:
         fd = os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
@@ -400,7 +401,9 @@ class SurveyResult:
             rows.append(("truth among positive solutions", f"{self.n_truth_found} / {self.n_truth_checked}"))
         rows.append(("not ok (kept in full)", str(len(self.failed["index"]))))
         if "wall" in t:
-            rows.append(("wall time / instances per s", f"{t['wall']:.1f} s / {t['instances_per_second']:.0f}"
+            rate = t["instances_per_second"]
+            rate = f"{rate:.0f}" if math.isfinite(rate) else "- (none computed: all resumed)"
+            rows.append(("wall time / instances per s", f"{t['wall']:.1f} s / {rate}"
                          + (f" (+ {t['startup']:.1f} s cluster start-up)" if "startup" in t else "")))
         if t.get("chunk"):
             rows.append(("task time: generate / solve / aggregate",
@@ -701,7 +704,7 @@ def _check(kind, n, seed, chunk_size, mode, max_in_flight, threads):
 def survey(kind: str = "random-rays", n: int = None, *, seed: int = 0, out=None, chunk_size: int = 10_000,
            client=None, scheduler: str = None, workers: int = None, mode: str = "parameter",
            inputs=None, critical_form: str = "hyperboloid", timeout: float = 10.0,
-           max_in_flight: int = None, threads: int = 1, progress=None, _fault=None) -> SurveyResult:
+           max_in_flight: int = None, threads: int = 1, progress=None) -> SurveyResult:
     """Solve ``n`` five-pair instances in chunks over a Dask cluster; aggregate; resume from ``out``.
 
     Parameters
@@ -765,10 +768,32 @@ def survey(kind: str = "random-rays", n: int = None, *, seed: int = 0, out=None,
     -----
     The LocalCluster's workers are new processes that import the calling
     script's main module (multiprocessing's spawn), so a script that starts
-    one needs the ``if __name__ == "__main__":`` guard.  ``_fault`` is a
-    test hook (``(marker_path, chunk)``: the first worker to reach that chunk
-    kills its own process mid-chunk).
+    one needs the ``if __name__ == "__main__":`` guard.
+
+    Examples
+    --------
+    Forty random-ray instances in four chunks, in this process (no Dask):
+
+    >>> res = survey("random-rays", 40, seed=0, chunk_size=10, client="local-process")
+    >>> res.complete, res.n_done, res.chunks_done
+    (True, 40, 4)
+    >>> all(v % 4 == 0 for v, k, _, _ in res.distribution("n_real") if k)
+    True
     """
+    return _run_survey(fault=None, **locals())
+
+
+def _survey(fault, *args, **kwargs):
+    """:func:`survey` (same arguments) with the test hook ``fault = (marker_path, chunk)``: the
+    first worker to reach that chunk kills its own process mid-chunk (once: it leaves the marker)."""
+    call = inspect.signature(survey).bind(*args, **kwargs)
+    call.apply_defaults()
+    return _run_survey(fault=fault, **call.arguments)
+
+
+def _run_survey(kind, n, seed, out, chunk_size, client, scheduler, workers, mode, inputs, critical_form,
+                timeout, max_in_flight, threads, progress, fault):
+    """The body of :func:`survey`; ``fault`` as in :func:`_survey`."""
     _check(kind, n, seed, chunk_size, mode, max_in_flight, threads)
     if kind == "critical-scenes":
         from .critical import SCENE_FORMS
@@ -801,7 +826,7 @@ def survey(kind: str = "random-rays", n: int = None, *, seed: int = 0, out=None,
     def spec(c):
         lo, hi = c * chunk_size, min(n, (c + 1) * chunk_size)
         s = dict(kind=kind, seed=seed, chunk=c, lo=lo, hi=hi, mode=mode, threads=int(threads),
-                 critical_form=critical_form, key=man["key"], fault=_fault)
+                 critical_form=critical_form, key=man["key"], fault=fault)
         if files is not None:
             s["left"], s["right"] = files(lo, hi)
         return s
@@ -945,7 +970,8 @@ def add_survey_parser(subparsers):
                     "extra relori[distributed].")
     p.add_argument("--kind", default="random-rays", choices=list(KINDS), help="instances (default random-rays)")
     p.add_argument("--n", type=int, default=None, help="number of instances (kind files: default all)")
-    p.add_argument("--seed", type=int, default=0, help="root seed (default 0)")
+    from .cli import _seed
+    p.add_argument("--seed", type=_seed, default=0, help="root seed (default 0)")
     p.add_argument("--out", required=True, help="output directory (manifest.json, chunk-*.npz)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="address of a running Dask scheduler (default: start a LocalCluster)")

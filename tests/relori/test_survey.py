@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from relori import solve_five_point_batch
-from relori.survey import (MAX_COUNT, _n_essential, add_survey_parser, chunk_instances, connect,
+from relori.survey import (MAX_COUNT, _n_essential, _survey, add_survey_parser, chunk_instances, connect,
                            load_survey, run_survey_cli, survey)
 
 pytest.importorskip("distributed")
@@ -114,8 +114,8 @@ def test_failed_instances_kept_in_full(client, tmp_path):
 def test_a_killed_worker_loses_nothing(client, tmp_path):
     ref = survey("random-rays", N, seed=7, chunk_size=CHUNK, client="local-process")
     marker = tmp_path / "killed"
-    s = survey("random-rays", N, seed=7, chunk_size=CHUNK, client=client, out=tmp_path / "out",
-               _fault=(str(marker), 1))
+    s = _survey((str(marker), 1), "random-rays", N, seed=7, chunk_size=CHUNK, client=client,
+                out=tmp_path / "out")
     assert marker.exists()          # a worker process did die in chunk 1
     assert s.complete and s.chunks_computed == 4
     _same(s, ref)
