@@ -174,10 +174,11 @@ def _as_array(x, name: str, last: int, *, allow_complex: bool = True) -> np.ndar
 
 def _check_nonzero(qq, name: str) -> None:
     """Refuse ``q . q == 0`` (a zero quaternion, or a complex one of zero square) before dividing by it."""
+    if (qq != 0) if qq.ndim == 0 else qq.all():   # the common case, without a temporary array
+        return                                       # (a scalar's .all() costs 4 us, != 0.1 us)
     zero = np.asarray(qq) == 0
-    if np.any(zero):
-        at = f" at index {tuple(int(i) for i in np.argwhere(zero)[0])}" if zero.ndim else ""
-        raise ValueError(f"{name} must be non-zero: q . q = 0{at} defines no rotation")
+    at = f" at index {tuple(int(i) for i in np.argwhere(zero)[0])}" if zero.ndim else ""
+    raise ValueError(f"{name} must be non-zero: q . q = 0{at} defines no rotation")
 
 
 def _vec(q: np.ndarray):
