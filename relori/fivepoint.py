@@ -90,7 +90,7 @@ MODES = ("parameter", "symmetric", "linear_product")
 #: Most digits ``solve_five_point(..., digits=...)`` polishes to.  The mpmath polish of the 20
 #: roots took, ad hoc on a shared 2-core machine (``synthetic_scene(5, rng=1)``, one call each):
 #: 0.1 s at 16 digits, 1.1 s at 400, 3.5 s at 1600, 7.9 s at 3200 and 30 s at 6400 -- growing
-#: faster than the digits -- so 2000 digits (about 5 s) bounds a call to seconds, where
+#: faster than the digits -- so 2000 digits (3.3 s, measured the same way) bounds a call to seconds, where
 #: ``digits=100000`` ran for many minutes.
 MAX_DIGITS = 2000
 _GROUPS = (tuple(range(4)), tuple(range(4, 8)))
@@ -974,7 +974,7 @@ def solve_five_point(left, right=None, *, seed=None, mode: str = "parameter", ce
         (``complete``).
     digits : int, optional
         Polish every solution in mpmath to this many digits (16 to
-        :data:`MAX_DIGITS` = 2000, about 5 s; the time grows faster than the
+        :data:`MAX_DIGITS` = 2000, about 3 s; the time grows faster than the
         digits); the mpmath points are in ``polished``.
     options : homotopy.SolverOptions, optional
         Tracker, endgame and repair settings; default :data:`OPTIONS` (the
