@@ -745,7 +745,11 @@ class LaneEngine {
         for (int l = 0; l < W; ++l) {
             Lane& ln = lanes_[l];
             if (ln.phase == TRACK) {
-                ln.last = ln.h >= 1.0 - ln.tau;
+                // a step that would leave a sliver of the segment below 2^-30 of itself takes the
+                // rest (as the adaptive tracker does, amp.cpp): equal chords of an endgame's circle
+                // differ in their last bits, and the sliver's own ~1e-16 step would set the next
+                // step size to it
+                ln.last = ln.h >= 1.0 - ln.tau || 1.0 - ln.tau - ln.h <= 0x1p-30 * ln.h;
                 ln.hh = ln.last ? 1.0 - ln.tau : ln.h;
                 set_lane(tn, l, ln.last ? ln.job->waypoints[ln.seg + 1] : ln.t0 + (ln.tau + ln.hh) * ln.dt);
             } else {
