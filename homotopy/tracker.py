@@ -394,6 +394,17 @@ def track_waypoints(homotopy, x0, waypoints, options: TrackerOptions = DEFAULT, 
     Returns
     -------
     TrackState
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from homotopy import parse_system
+    >>> from homotopy.start import total_degree_homotopy
+    >>> ws, h, X0 = total_degree_homotopy(parse_system("x^2 - 2", "x"), np.random.default_rng(0))
+    >>> st = track_waypoints(h, X0, [1.0, 0.0], refine_iterations=3)
+    >>> x = np.sort(ws.to_original(st.x[0])[:, 0].real)
+    >>> bool((st.code == TrackCode.REACHED).all()), bool(np.allclose(x, [-2 ** 0.5, 2 ** 0.5], rtol=1e-14))
+    (True, True)
     """
     h = homotopy
     x = _instance_points(h, x0)
