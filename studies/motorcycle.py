@@ -326,7 +326,7 @@ def _report(args, argv, fp, sizes, feat, pair, machine, elapsed):
                     "about 0.1 px (issue 8)", f"{nz['mad'] / np.sqrt(2):.3f} px (RMS "
                     f"{nz['rms'] / np.sqrt(2):.3f} px)", "—", "measured"))
     main = [r for r in runs if not r["repeat"]]
-    sens = runs[-1]["res"]
+    sens = next(r["res"] for r in runs if r["sigma_px"] == SENSITIVITY_PX)   # (not the no-sigma run)
     rmax = max(_errors(r["res"], pair)[0] if r["res"].success else np.inf for r in main)
     bmax = max(_errors(r["res"], pair)[1] if r["res"].success else np.inf for r in main)
     summary.append((f"2: robust: rotation error from the identity (worst of {len(main)} seeds)",
@@ -519,7 +519,7 @@ def _report(args, argv, fp, sizes, feat, pair, machine, elapsed):
         f"per image, between the MAD ({nz['mad'] / np.sqrt(2):.3f} px) and the RMS "
         f"({nz['rms'] / np.sqrt(2):.3f} px) of the correct matches' vertical parallax per image: "
         "their distribution has heavier tails than a Gaussian. With sigma = "
-        f"{SENSITIVITY_PX} px (last robust row) the run "
+        f"{SENSITIVITY_PX} px (its row in the table) the run "
         + (f"drew {sens.robust.n_subsets} subsets, kept {100 * sens.inlier_ratio:.1f}% of the "
            f"matches, its inlier set was {_stability(sens.robust)} "
            f"and the chi-square test {'passed' if sens.chi2_passed else 'failed'}."
