@@ -401,10 +401,9 @@ class WorkingSystem:
         whose values are F (k, m): each equation is homogeneous of a degree ``d_kg`` in each group
         ``g``, so dividing by ``prod_g ||z_g||^d_kg`` evaluates it there."""
         s = self.system
-        first = np.unique(s.term_equation, return_index=True)[1]           # a term per equation
-        deg = np.array([[s.term_exponents[t, list(g)].sum() for g in self.groups] for t in first])
+        deg = s.group_degrees()                                             # (m, groups)
         norms = np.stack([np.linalg.norm(Z[:, list(g)], axis=-1) for g in self.groups], axis=-1)
-        cnorm = np.sqrt(np.bincount(s.term_equation, np.abs(s.term_coefficients) ** 2, minlength=len(first)))
+        cnorm = np.sqrt(np.bincount(s.term_equation, np.abs(s.term_coefficients) ** 2, minlength=len(deg)))
         with np.errstate(all="ignore"):
             return (np.abs(F) / (np.exp(np.log(norms) @ deg.T) * cnorm)).max(axis=-1, initial=0.0)
 

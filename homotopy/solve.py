@@ -1193,7 +1193,11 @@ def _precision_options(threads, check_successes) -> PrecisionOptions:
 def _check_system(system):
     """ValueError for equations that are no condition (0 = 0) or inconsistent (1 = 0); the
     square check, with its hint on projective groups, is :func:`homogenize`'s.  When no term is
-    identically zero the verdict depends on the structure alone (cached)."""
+    identically zero the verdict depends on the structure alone (cached).  TypeError for what
+    is not a PolynomialSystem."""
+    if not isinstance(system, PolynomialSystem):
+        raise TypeError(f"system must be a PolynomialSystem (homotopy.parse_system makes one from text), "
+                        f"got {type(system).__name__}")
     if system.n_parameters == 0:
         live = system.term_coefficients.all()
     else:
@@ -1301,12 +1305,9 @@ def solve(system, *, start_system: str = "multihomogeneous", seed=None,
     deadline = None if options.time_limit is None else t_start + options.time_limit
     if start_system not in MODES:
         raise ValueError(f"start_system must be 'multihomogeneous' or 'total_degree', got {start_system!r}")
-    if not isinstance(system, PolynomialSystem):
-        raise TypeError(f"system must be a PolynomialSystem (homotopy.parse_system makes one from text), "
-                        f"got {type(system).__name__}")
+    _check_system(system)
     if system.n_parameters:
         raise ValueError("system: has parameters; use parameter_homotopy or fix them")
-    _check_system(system)
     rng = as_generator(seed)
     ws = homogenize(system, start_system, rng)
     tracker = first_pass_tracker(options, start_system, ws.infinity is None)

@@ -34,6 +34,21 @@ cx reciprocal(cx a) {
     return {a.re * w, -a.im * w};
 }
 
+// The norm of equation k's coefficients c[t] (those with eq[t] == k) as M sqrt(sum (|c| / M)^2),
+// M the largest |c|: no overflow up to the largest double, no digits lost below 1e-154.
+double scaled_norm(const cx* c, const std::vector<int64_t>& eq, int64_t k) {
+    double big = 0.0, s2 = 0.0;
+    for (size_t t = 0; t < eq.size(); ++t)
+        if (eq[t] == k) big = std::max(big, std::hypot(c[t].re, c[t].im));
+    if (!(big > 0.0)) return 0.0;
+    for (size_t t = 0; t < eq.size(); ++t)
+        if (eq[t] == k) {
+            const double q = std::hypot(c[t].re, c[t].im) / big;
+            s2 += q * q;
+        }
+    return big * std::sqrt(s2);
+}
+
 // Solves M x = e_{m-1} (M row-major, m x m, overwritten) by LU with partial pivoting (the
 // largest |re| + |im| in the column, as LAPACK's zgetrf); a zero pivot gives non-finite x.
 void solve_last_unit(cx* M, cx* x, cx* inv, int m) {
@@ -165,23 +180,9 @@ bool LinearProductStart::assemble(const double* d, const cx* cF, cx gamma, cx* o
     std::fill(norm.begin(), norm.end(), 0.0);     // the homotopy: the target's equations to unit norm
     for (size_t t = 0; t < target_eq.size(); ++t) norm[target_eq[t]] += norm2(cF[t]);
     for (int64_t k = 0; k < m; ++k) {
-        if (!(norm[k] > 1e-280 && norm[k] < 1e280)) {   // |c|^2 overflows or loses digits: M sqrt(sum (|c|/M)^2)
-            double big = 0.0, s2 = 0.0;
-            for (size_t t = 0; t < target_eq.size(); ++t)
-                if (target_eq[t] == k) big = std::max(big, std::hypot(cF[t].re, cF[t].im));
-            if (big > 0.0)
-                for (size_t t = 0; t < target_eq.size(); ++t)
-                    if (target_eq[t] == k) {
-                        const double q = std::hypot(cF[t].re, cF[t].im) / big;
-                        s2 += q * q;
-                    }
-            if (big > 0.0) {
-                scale[k] = big * std::sqrt(s2);
-                norm[k] = 1.0 / scale[k];
-                continue;
-            }
-        }
-        scale[k] = std::sqrt(std::max(norm[k], 1e-300));
+        // where |c|^2 overflows or loses digits, the norm as homotopy._scaled_norms takes it
+        scale[k] = norm[k] > 1e-280 && norm[k] < 1e280 ? std::sqrt(norm[k])
+                                                       : std::max(scaled_norm(cF, target_eq, k), 1e-150);
         norm[k] = 1.0 / scale[k];
     }
     for (size_t t = 0; t < target_eq.size(); ++t) a[target_index[t]] += cF[t] * norm[target_eq[t]];

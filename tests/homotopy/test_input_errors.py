@@ -136,6 +136,9 @@ def test_solve_names_a_system_that_is_not_one_and_an_impossible_expected():
         solve("x - 1")
     with pytest.raises(TypeError, match="got NoneType"):
         solve(None)
+    from homotopy import parameter_homotopy
+    with pytest.raises(TypeError, match="system must be a PolynomialSystem"):
+        parameter_homotopy("x^2 + p", [1.0], [[1j]], [2.0])
     with pytest.raises(ValueError, match="expected: 5 solutions exceed the 3 paths"):
         solve(parse_system("x^3 - 1", "x"), expected=5)
     assert solve(parse_system("x^3 - 1", "x"), expected=3, seed=0).n_success == 3
