@@ -244,14 +244,20 @@ def _first_pass(tw, h, X0, wps, tracker, active, deadline, block, **kw):
         parts.append(tw(h, X0[:, b], wps, tracker, active=None if active is None else active[:, b], **kw))
     if stop < P:                             # the rest: not tracked (the core returns them as given)
         parts.append(tw(h, X0[:, stop:], wps, tracker, active=np.zeros((N, P - stop), dtype=bool), **kw))
+    done = np.zeros((N, P), dtype=bool)
+    done[:, :stop] = True
+    return _joined(parts), done
+
+
+def _joined(states):
+    """TrackStates of consecutive blocks of paths as one (``clean`` False: coincidences across the
+    blocks are not judged)."""
     fields = {}
     for k in ("x", "code", "segment", "tau", "t", "accepted", "rejected", "step", "x_waypoints",
               "residual", "condition", "newton_step", "good"):
-        v = [getattr(q, k) for q in parts]
+        v = [getattr(q, k) for q in states]
         fields[k] = None if v[0] is None else np.concatenate(v, axis=1)
-    done = np.zeros((N, P), dtype=bool)
-    done[:, :stop] = True
-    return TrackState(clean=np.zeros(N, dtype=bool), **fields), done
+    return TrackState(clean=np.zeros(len(states[0].x), dtype=bool), **fields)
 
 
 def _checkpoint_pass(tw, h, X0, wps, tracker, active, deadline, opts, endgame, infinity, quality, verdict,
@@ -265,23 +271,19 @@ def _checkpoint_pass(tw, h, X0, wps, tracker, active, deadline, opts, endgame, i
     if deadline is None or P <= B:
         return _checkpoint_block(tw, h, X0, wps, tracker, active, deadline, opts, endgame, infinity, quality,
                                  verdict, image)
-    parts = []
+    parts, stop = [], P
     for a in range(0, P, B):
+        if _past(deadline):
+            stop = a
+            break
         b = slice(a, min(P, a + B))
-        act = None if active is None else active[:, b]
-        if _past(deadline):                  # not tracked: the core returns the start points as given
-            st = tw(h, X0[:, b], wps, tracker, active=np.zeros((N, b.stop - a), dtype=bool), keep_waypoints=True,
-                    refine_iterations=opts.refine_iterations, threads=opts.threads)
-            parts.append((st, np.zeros((N, b.stop - a), dtype=bool), infinity(st.x_waypoints), None))
-        else:
-            parts.append(_checkpoint_block(tw, h, X0[:, b], wps, tracker, act, deadline, opts, endgame, infinity,
-                                           quality, verdict, image))
-    fields = {k: np.concatenate([getattr(q[0], k) for q in parts], axis=1)
-              for k in ("x", "code", "segment", "tau", "t", "accepted", "rejected", "step", "x_waypoints",
-                        "residual", "condition", "newton_step")}
-    fields["good"] = np.concatenate([q[0].good if q[0].good is not None else np.zeros(q[1].shape, dtype=bool)
-                                     for q in parts], axis=1)
-    st = TrackState(clean=np.zeros(N, dtype=bool), **fields)   # (coincidences across blocks: not judged here)
+        parts.append(_checkpoint_block(tw, h, X0[:, b], wps, tracker, None if active is None else active[:, b],
+                                       deadline, opts, endgame, infinity, quality, verdict, image))
+    if stop < P:                             # the rest: not tracked (the core returns them as given)
+        st = tw(h, X0[:, stop:], wps, tracker, active=np.zeros((N, P - stop), dtype=bool), keep_waypoints=True,
+                refine_iterations=opts.refine_iterations, verdict=verdict, image=image, threads=opts.threads)
+        parts.append((st, np.zeros((N, P - stop), dtype=bool), infinity(st.x_waypoints), None))
+    st = _joined([q[0] for q in parts])
     tracked = np.concatenate([q[1] for q in parts], axis=1)
     m_wp = np.concatenate([q[2] for q in parts], axis=1)
     val = [q[3] for q in parts]
