@@ -871,7 +871,7 @@ class StraightLineHomotopy:
                 sF = np.zeros((cF.shape[0], m))
                 np.add.at(sF.T, target_equation, w.T)
         if np.all((sF > 1e-280) & (sF < 1e280)):
-            sF = np.sqrt(np.maximum(sF, 1e-300))
+            sF = np.sqrt(sF)
         else:                                             # |c|^2 overflows or loses digits
             sF = np.maximum(_scaled_norms(cF, target_equation, m), 1e-150)
         cF = cF / sF[:, target_equation]
