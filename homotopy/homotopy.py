@@ -47,7 +47,7 @@ from functools import cached_property
 
 import numpy as np
 
-from .system import PolynomialSystem, VariableGroup
+from .system import PolynomialSystem, VariableGroup, structure_key
 
 __all__ = ["WorkingSystem", "homogenize", "random_patches", "random_gamma", "HomotopyStructure",
            "homotopy_structure", "StraightLineHomotopy"]
@@ -106,15 +106,19 @@ class WorkingSystem:
         their patch-normalised homogeneous coordinates.
         """
         X = np.asarray(X)
-        n0 = self.original.n_variables
-        out = np.array(X[..., :n0], copy=True)
-        for g, idx in enumerate(self.groups):
-            h = self.homogenizer[g]
-            if h >= 0:
-                orig = [i for i in idx if i < n0]
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    out[..., orig] = X[..., orig] / X[..., h][..., None]
+        out = np.array(X[..., :self.original.n_variables], copy=True)
+        if self._dehomogenized:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                for orig, h in self._dehomogenized:
+                    out[..., orig] = X[..., orig] / X[..., h, None]
         return out
+
+    @cached_property
+    def _dehomogenized(self):
+        """(original variables, homogenising coordinate) of each affine working group."""
+        n0 = self.original.n_variables
+        return tuple((np.array([i for i in idx if i < n0], dtype=np.intp), self.homogenizer[g])
+                     for g, idx in enumerate(self.groups) if self.homogenizer[g] >= 0)
 
     @property
     def infinity(self):
@@ -569,6 +573,7 @@ def homogenize(system: PolynomialSystem, mode: str = "multihomogeneous", rng=Non
                         added_equations=len(plan.extra_groups))
     out.__dict__["degrees"] = plan.degrees     # (the cached property, from the structure's plan)
     out.__dict__["_plan"] = plan               # (keys the caches of the start systems' set-up)
+    ws.__dict__["_skey"] = plan.key
     return out
 
 
@@ -586,6 +591,7 @@ class _WorkingPlan:
     extra_groups: tuple        # sizes of the projective groups dehomogenised at random
     extra_names: list
     degrees: np.ndarray        # (n_equations, n_groups) WorkingSystem.degrees, read-only
+    key: tuple                 # the working system's structure key (PolynomialSystem._structure_key)
 
 
 _WORKING_PLANS: dict = {}
@@ -650,7 +656,7 @@ def _working_plan(system, mode) -> _WorkingPlan:
     plan = _WorkingPlan(exponents=Ew[order], equation=eq[order], order=order, n_equations=n_eq,
                         groups=tuple(groups), vgroups=vgroups, homogenizer=tuple(homog),
                         extra_groups=tuple(extra_groups), extra_names=[f"h{j}" for j in range(n_aff)],
-                        degrees=degrees)
+                        degrees=degrees, key=structure_key(Ew[order], eq[order], n_eq, vgroups))
     if len(_WORKING_PLANS) > 256:
         _WORKING_PLANS.clear()
     _WORKING_PLANS[key] = plan
@@ -746,9 +752,7 @@ def homotopy_structure(target: PolynomialSystem, start: PolynomialSystem = None)
     groups = tuple(tuple(g.indices) for g in target.groups)
     if not all(g.projective for g in target.groups):
         raise ValueError("target: every group must be projective (use homogenize first)")
-    key = (target.term_exponents.tobytes(), target.term_equation.tobytes(),
-           start.term_exponents.tobytes(), start.term_equation.tobytes(), groups,
-           target.n_variables, target.n_equations, start is target)
+    key = (target._structure_key(), start._structure_key(), start is target)   # (each cached per system)
     s = _STRUCTURES.get(key)
     if s is not None:
         return s
@@ -863,14 +867,18 @@ class StraightLineHomotopy:
     def _scale_and_set(self, structure, target_equation, cF, cG, gamma, patches):
         """Scale each target equation to unit coefficient norm, merge the terms, :meth:`_set`."""
         m = structure.n_equations
-        with np.errstate(over="ignore", under="ignore"):     # (then _scaled_norms below)
-            w = np.abs(cF) ** 2
-            if cF.shape[0] <= 8:   # the same sums, term by term in order, without np.add.at's setup
-                sF = np.stack([np.bincount(target_equation, weights=row, minlength=m) for row in w])
-            else:
-                sF = np.zeros((cF.shape[0], m))
-                np.add.at(sF.T, target_equation, w.T)
-        if np.all((sF > 1e-280) & (sF < 1e280)):
+        N = cF.shape[0]
+        ab = np.abs(cF)
+        if ab.max(initial=0.0) < 1e150:               # |c|^2 cannot overflow (underflow is ignored)
+            w = ab * ab
+        else:
+            with np.errstate(over="ignore"):           # (then _scaled_norms below)
+                w = ab * ab
+        # the sums term by term in order (bincount's), of every row in one call: row r's
+        # equation e is bin r m + e
+        bins = target_equation if N == 1 else (np.arange(0, N * m, m)[:, None] + target_equation).ravel()
+        sF = np.bincount(bins, weights=w.ravel(), minlength=N * m).reshape(N, m)
+        if 1e-280 < sF.min(initial=1.0) and sF.max(initial=1.0) < 1e280:
             sF = np.sqrt(sF)
         else:                                             # |c|^2 overflows or loses digits
             sF = np.maximum(_scaled_norms(cF, target_equation, m), 1e-150)

@@ -286,8 +286,7 @@ class PolynomialSystem:
         per-structure caches (homogenisation plans, Bezout bounds), computed once per system."""
         key = self.__dict__.get("_skey")
         if key is None:
-            key = (self.term_exponents.shape, self.term_exponents.tobytes(), self.term_equation.tobytes(),
-                   self.n_equations, tuple((g.indices, g.projective) for g in self.groups))
+            key = structure_key(self.term_exponents, self.term_equation, self.n_equations, self.groups)
             self.__dict__["_skey"] = key
         return key
 
@@ -617,3 +616,9 @@ def _scatter_add(K, flat, values):
     sums = np.add.reduceat(V2[:, order], start, axis=1) if len(f) else V2[:, :0]
     K2[:, uniq] += sums
     K[...] = K2.reshape(K.shape)
+
+
+def structure_key(term_exponents, term_equation, n_equations, groups) -> tuple:
+    """:meth:`PolynomialSystem._structure_key` of a system with these term arrays and groups."""
+    return (term_exponents.shape, term_exponents.tobytes(), term_equation.tobytes(), int(n_equations),
+            tuple((g.indices, g.projective) for g in groups))
