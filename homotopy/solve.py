@@ -33,8 +33,11 @@ Pipeline per path (all paths and instances advance together):
    rounding-safe projective distance, and together with their images under
    the homotopy's symmetries when it has any), and paths that ended without
    a verdict, are re-tracked from their start points with
-   :data:`~homotopy.tracker.CONSERVATIVE`; instances still inconsistent are
-   re-run on every path with a fresh gamma (the better run is kept).
+   :data:`~homotopy.tracker.CONSERVATIVE`, and so is, after that, a path not
+   re-tracked yet that a re-tracked one now coincides with (the path that
+   had jumped onto its root), while there is one; instances still
+   inconsistent are re-run on every path with a fresh gamma (the better run
+   is kept).
 
 Python orchestrates and works on whole arrays; a well-behaved instance costs
 one tracker call and one coincidence test.
@@ -301,8 +304,9 @@ def _checkpoint_block(tw, h, X0, wps, tracker, active, deadline, opts, endgame, 
     mask of paths tracked before the deadline, and ``infinity`` at the points of its
     ``x_waypoints`` (the last column: at ``x``), so that nothing measures them again, with the
     valuation verdict ``(diverging, last)`` of :func:`~homotopy.endgame.infinity_valuation` on the
-    returned state, or None where a path stopped below ``t_K`` (its last point gives the verdict a
-    further estimate: the caller judges again).  Every other path has the same inputs to the
+    returned state (for the paths tracked: an inactive one gets ``(False, K)``), or None where a
+    path stopped below ``t_K`` (its last point gives the verdict a further estimate: the caller
+    judges again).  Every other path has the same inputs to the
     verdict here as on the returned state, or (one that reached ``t = 0``) inputs that can only
     drop the stalled-path rules, which did not find it diverging here."""
     N, P, _ = X0.shape
@@ -312,17 +316,32 @@ def _checkpoint_block(tw, h, X0, wps, tracker, active, deadline, opts, endgame, 
                                keep_waypoints=True, threads=th)
     at_k = st1.code == _REACHED
     mw = infinity(st1.x_waypoints)
-    if at_k.all() and clearly_finite(mw, endgame):  # no verdict possible: the valuation's answer
+    if active is None:
+        finite = at_k.all() and clearly_finite(mw, endgame)
+    else:                                           # (a re-track: the paths it tracks)
+        act = tracked & active
+        finite = (at_k | ~act).all() and clearly_finite(mw[act], endgame)
+    if finite:                                      # no verdict possible: the valuation's answer
         seg = np.full((N, P), kmax, dtype=st1.segment.dtype)
-        div, last = np.zeros((N, P), dtype=bool), np.full((N, P), kmax, dtype=st1.segment.dtype)
+        div, last = np.zeros((N, P), dtype=bool), seg
     else:
         seg = np.where(at_k, kmax, st1.segment)
         m = np.concatenate([mw, mw[..., -1:]], axis=-1)  # (the column of t = 0, not read)
         div, _, last = infinity_valuation(m, seg, np.zeros((N, P), dtype=bool), endgame, infinity(st1.x), st1.t)
-    go = at_k & ~div & (tracked if active is None else tracked & active)
+    # every path on to t = 0 (the common case): the second pass's state is the state
+    every = finite and active is None and deadline is None
+    go = None if every else at_k & ~div & (tracked if active is None else tracked & active)
     st2, _ = _first_pass(tw, h, st1.x, wps[-2:], tracker, go, deadline, opts.time_block,
                          refine_iterations=opts.refine_iterations, quality=quality, threads=th,
                          verdict=verdict, image=image)
+    if every:                                        # (every code is then not TRACKING)
+        st = TrackState(x=st2.x, code=st2.code, segment=kmax + st2.segment, tau=st2.tau, t=st2.t,
+                        accepted=st1.accepted + st2.accepted, rejected=st1.rejected + st2.rejected,
+                        step=st2.step, x_waypoints=np.concatenate([st1.x_waypoints, st2.x[:, :, None, :]], axis=2),
+                        residual=st2.residual, condition=st2.condition, newton_step=st2.newton_step,
+                        good=st2.good, clean=st2.clean)
+        valuation = None if (st2.code != _REACHED).any() else (div, last)
+        return st, tracked, np.concatenate([mw, infinity(st2.x)[..., None]], axis=-1), valuation
     on = st2.code != _TRACKING                       # continued (and started before the deadline)
     if on.all():                                     # (the common case: the second pass's state)
         x, code, segment, tau, t, step = st2.x, st2.code, kmax + st2.segment, st2.tau, st2.t, st2.step
@@ -1012,10 +1031,13 @@ def solve_homotopy(h: StraightLineHomotopy, X0, *, options: SolverOptions = Solv
         return out
     suspect = (lambda status: _unfinished(status) | (status == _SINGULAR)) if options.expect_nonsingular \
         else _unfinished
-    # 1. re-track jump clusters and failed (or suspect) paths from their start points, tightly
+    # 1. re-track jump clusters and failed (or suspect) paths from their start points, tightly;
+    #    then, while a cluster holds a path not re-tracked yet (one that jumped onto a root that a
+    #    re-tracked path has just reached), that path the same way (each round re-tracks at least
+    #    one new path, so at most P rounds; a re-track of a re-tracked path would repeat itself)
     redo = involved | suspect(out["status"])
     confirmed = np.zeros((N, P), dtype=bool)     # singular ends the re-tracking found again
-    if redo.any() and not _past(deadline):
+    while redo.any() and not _past(deadline):
         inst = np.nonzero(redo.any(axis=1))[0]
         sub = _pipeline(h.select(inst), X0[inst], redo[inst], options.retrack, _with_adaptive_loops(options.endgame),
                         options, infinity, pick(inst), spread=spread, chart=chart, deadline=deadline,
@@ -1030,6 +1052,7 @@ def solve_homotopy(h: StraightLineHomotopy, X0, *, options: SolverOptions = Solv
         if options.expect_nonsingular:
             confirmed[inst] |= _whole_cycles(out, inst, redo[inst], groups, options.duplicate_tol, symmetry)
         involved, nj = _jumps(out, groups, options, symmetry)
+        redo = (involved | suspect(out["status"])) & ~out["retracked"]
     # 2. instances still inconsistent: every path again with a fresh gamma; keep the better run
     for _ in range(options.max_repair_rounds):
         bad = involved | (suspect(out["status"]) & ~confirmed)

@@ -320,6 +320,22 @@ def test_loose_settings_provoke_jumps_that_are_detected_and_repaired():
     assert lost >= 1
 
 
+def test_tight_retrack_follows_the_paths_that_jumped_onto_retracked_roots():
+    # the reckless first pass of the test above, without fresh-gamma rounds: re-tracking the
+    # coinciding and failed paths with CONSERVATIVE puts some on roots that another path, not
+    # re-tracked, had jumped onto; that path is re-tracked next, so every root is found with
+    # the first gamma (a single re-track round left one or two roots duplicated on 11 of these
+    # 12 seeds)
+    c = np.zeros(13)
+    c[0], c[6], c[12] = 1.0, 0.05, -1e-3
+    loose = TrackerOptions(initial_step=0.5, max_step=1.0, target_correction=0.3,
+                           max_correction=5.0, max_contraction=0.9, newton_tol=1e-6, growth=4)
+    for seed in range(12):
+        r = solve(univariate(c), seed=seed, options=SolverOptions(tracker=loose, max_repair_rounds=0))
+        assert r.n_success == 12 and match(r.solutions(), np.roots(c), tol=1e-8)
+        assert r.jumps_repaired == r.jumps_detected
+
+
 def test_first_pass_tracker_by_start_system_kind():
     # linear-product starts on projective groups only (no path can diverge): FAST; any other kind,
     # DEFAULT; an explicit tracker always wins
