@@ -49,6 +49,8 @@ import numpy as np
 
 from .system import PolynomialSystem, VariableGroup, structure_key
 
+_EPS = float(np.finfo(float).eps)
+
 __all__ = ["WorkingSystem", "homogenize", "random_patches", "random_gamma", "HomotopyStructure",
            "homotopy_structure", "StraightLineHomotopy"]
 
@@ -357,6 +359,14 @@ class WorkingSystem:
                 if good.any():
                     out[rest[good]] = self._slice_solves(Z0[rest[good]], _null_direction(Jr[good], cols[rest[good]]),
                                                          offset, iterations)
+            # where components cross (x y = 0 twice, at 0) every direction is flat and the one
+            # found bisects the lines: on its slice the start point is a critical point of the
+            # equations, where Gauss-Newton stalls; a fixed generic direction (the random slice of
+            # Bates et al.) meets each component at a regular point
+            rest = np.nonzero(finite & ~out)[0]
+            if len(rest):
+                w = _generic_direction(int(self._free.sum()))
+                out[rest] = self._slice_solves(Z0[rest], np.broadcast_to(w, (len(rest), len(w))), offset, iterations)
         return out
 
     def _slice_solves(self, Z0, v, offset, iterations):
@@ -369,15 +379,19 @@ class WorkingSystem:
         u0 = Z0[:, keep]
         size = np.linalg.norm(u0, axis=-1)
         # the unit-norm residual tells a solution only where the slice's offset is a fair part
-        # of the unit-norm representative: near the origin of the chart every point has a tiny one
-        fair = size >= 0.1 * np.linalg.norm(Z0, axis=-1)
-        size = np.where(size > 0, size, 1.0)            # a root at the origin: no scale, take 1
+        # of the unit-norm representative (near the origin of the chart every point has a tiny
+        # one): near the origin the offset is taken relative to the representative's norm instead
+        # (where x y = 0 twice meets at 0, the relative residual of a monomial is 1 on its lines)
+        size = np.maximum(size, 0.1 * np.linalg.norm(Z0, axis=-1))
         p = u0 + offset * size[:, None] * v
         Z = Z0.copy()
         Z[:, keep] = p                                  # off the singular point itself
         Z, _ = self._chart_point(Z)
         m = self.system.n_equations
+        live = np.ones(len(Z), dtype=bool)      # points whose Gauss-Newton has not converged
         for _ in range(iterations):
+            if not live.any():
+                break
             F, Jc, S, _ = self._chart_system(Z)
             u = Z[:, keep]
             A = np.concatenate([Jc, np.conj(v)[:, None, :]], axis=1)
@@ -391,14 +405,22 @@ class WorkingSystem:
                 d = np.linalg.solve(Ah @ A, (Ah @ b[..., None]))[..., 0]
             except np.linalg.LinAlgError:
                 break
+            # a converged point stays (a step at the rounding level of its coordinates, or one
+            # that is not finite: on x y = 0 the step halves y's exponent each time, down to an
+            # underflow of the term scales that would throw the point away)
+            step = np.linalg.norm(d, axis=-1)
+            ok = np.isfinite(step)
+            go = live & ok
             Zn = Z.copy()
-            Zn[:, keep] = u + d
-            Z, _ = self._chart_point(Zn)
+            Zn[np.ix_(go, keep)] = u[go] + d[go]
+            Zn, _ = self._chart_point(Zn)
+            Z = np.where(go[:, None], Zn, Z)
+            live = go & (step > 4 * _EPS * np.linalg.norm(u, axis=-1))
         F, _, S, _ = self._chart_system(Z)
         rr = (np.abs(F) / S).max(axis=-1, initial=0.0)
         rh = self._unit_norm_residual(Z, F)
         moved = np.linalg.norm(Z[:, keep] - u0, axis=-1) >= 0.5 * offset * size
-        return moved & (((rr <= 1e-11) & np.isfinite(rr)) | ((rh <= 1e-11) & np.isfinite(rh) & fair))
+        return moved & (((rr <= 1e-11) & np.isfinite(rr)) | ((rh <= 1e-11) & np.isfinite(rh)))
 
     def _unit_norm_residual(self, Z, F):
         """``max_k |F_k| / ||c_k||`` at the unit-norm representative of chart points Z (k, n)
@@ -478,6 +500,14 @@ class WorkingSystem:
             S = np.where(S > 0, S, 1.0)
         keep = self._free
         return F, np.concatenate(rows, axis=1)[:, :, keep], S, cols[:, keep]
+
+
+def _generic_direction(n):
+    """A fixed unit complex direction of C^n with no special relation to any system (the same in
+    every call: drawn from a constant seed; no generator is kept)."""
+    rng = np.random.default_rng(0x5EED)
+    w = rng.standard_normal(n) + 1j * rng.standard_normal(n)
+    return w / np.linalg.norm(w)
 
 
 def _null_direction(J, cols):

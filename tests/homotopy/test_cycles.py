@@ -10,6 +10,7 @@ inside it, and the estimates converge to the double root 1.
 import importlib
 
 import numpy as np
+import pytest
 
 from homotopy import SolverOptions, parse_system, solve
 from homotopy.endgame import EndgameOptions, _chart_patches, cauchy_endgame
@@ -163,3 +164,18 @@ def test_points_of_a_line_where_a_coordinate_vanishes_are_no_roots():
     q = solve(parse_system("x^2; y^2", "x, y"), seed=0)
     assert list(q.multiplicities()) == [4]
     assert PathStatus.POSITIVE_DIMENSIONAL.value not in q.status_names()
+
+
+@pytest.mark.parametrize("start", ["multihomogeneous", "total_degree"])
+def test_two_lines_through_the_origin_are_positive_dimensional(start):
+    """x y = 0 twice: the lines x = 0 and y = 0.  Every path ends on them, with the total-degree
+    start at their crossing (the origin), where every direction is flat and the flattest one found
+    bisects the lines; each end is positive-dimensional, none a singular point.  Isolated roots of
+    high contact order at the same place (x^k = y^k = 0, k = 2..4) stay singular points."""
+    from homotopy import PathStatus
+    r = solve(parse_system("x*y; x*y", "x, y"), seed=0, start_system=start)
+    assert set(r.status_names()) == {PathStatus.POSITIVE_DIMENSIONAL.value}
+    for k in (2, 3, 4):
+        q = solve(parse_system(f"x^{k}; y^{k}", "x, y"), seed=0, start_system=start)
+        assert set(q.status_names()) == {PathStatus.SINGULAR.value}
+        assert list(q.multiplicities()) == [k * k]
