@@ -1035,8 +1035,11 @@ class AdaptiveState:
 
     @property
     def accuracy(self) -> np.ndarray:
-        """``||J^-1||_F (u Psi)``: the forward error the end point's precision allows (AMP criterion C)."""
-        return self.inverse_norm * self.eval_error
+        """``||J^-1||_F (u Psi)``: the forward error the end point's precision allows (AMP criterion C);
+        inf where it is not known (a singular Jacobian at an exact evaluation: inf times 0)."""
+        with np.errstate(invalid="ignore"):
+            a = self.inverse_norm * self.eval_error
+        return np.where(np.isnan(a), np.inf, a)
 
 
 def _dd_parts(c, N, T, name):
