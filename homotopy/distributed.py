@@ -66,15 +66,16 @@ def _homotopy(ph):
 
 
 _FIELDS = ("x", "code", "segment", "tau", "t", "accepted", "rejected", "step", "x_waypoints",
-           "residual", "condition", "newton_step", "good")
+           "residual", "condition", "newton_step", "good", "stage")
 
 
 def _track_block(ph, x0, waypoints, options, active, refine_iterations, quality, keep_waypoints,
-                 verdict, image):
+                 verdict, image, checkpoint=None):
     """One block of paths through the compiled tracker (on a worker, one thread)."""
     st = track_waypoints(_homotopy(ph), x0, waypoints, options, active=active,
                          refine_iterations=refine_iterations, quality=quality,
-                         keep_waypoints=keep_waypoints, verdict=verdict, image=image, threads=1)
+                         keep_waypoints=keep_waypoints, verdict=verdict, image=image, threads=1,
+                         checkpoint=checkpoint)
     return {k: getattr(st, k) for k in _FIELDS}
 
 
@@ -139,7 +140,8 @@ class PathBlocks:
         return [got.get(i, r) for i, r in enumerate(here)]
 
     def track_waypoints(self, h, x0, waypoints, options, *, active=None, refine_iterations=None,
-                        quality=None, keep_waypoints=False, verdict=None, image=None, threads=None):
+                        quality=None, keep_waypoints=False, verdict=None, image=None, threads=None,
+                        checkpoint=None):
         """:func:`homotopy.tracker.track_waypoints` over the cluster, in blocks of paths."""
         x0 = np.asarray(x0)
         N, P = x0.shape[:2]
@@ -148,7 +150,7 @@ class PathBlocks:
 
         def args_of(b):
             return (x0[:, b], w[:, b] if w.ndim == 3 else w, options, None if active is None else active[:, b],
-                    refine_iterations, quality, keep_waypoints, verdict, img)
+                    refine_iterations, quality, keep_waypoints, verdict, img, checkpoint)
 
         def local(b):               # nothing active: the tracker keeps the start points; no task
             if active is None or active[:, b].any():

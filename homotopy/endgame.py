@@ -396,14 +396,21 @@ def clearly_finite(measure, options: EndgameOptions = EndgameOptions()) -> bool:
     -------
     bool
     """
-    o = options
-    kmax = o.valuation_points + 1
+    kmax = options.valuation_points + 1
     m = np.asarray(measure, dtype=float)
     tail = m[..., kmax - 3:kmax + 1]                  # the four points of the last three estimates
+    q_thr, floor_thr = clearly_finite_thresholds(options)
     with np.errstate(divide="ignore", invalid="ignore"):
         q = tail[..., 1:] / tail[..., :-1]
-    return bool((q > o.valuation_ratio ** o.min_valuation * (1 + 1e-6)).all()
-                and (tail[..., -1] > o.infinity_floor * (1 + 1e-6)).all())
+    return bool((q > q_thr).all() and (tail[..., -1] > floor_thr).all())
+
+
+def clearly_finite_thresholds(options: EndgameOptions = EndgameOptions()):
+    """The bounds of :func:`clearly_finite` (its ratios and its last measure must exceed them), with
+    their margins: also the compiled tracker's checkpoint's, which applies the test path by path
+    (:func:`homotopy.tracker.track_waypoints`)."""
+    o = options
+    return o.valuation_ratio ** o.min_valuation * (1 + 1e-6), o.infinity_floor * (1 + 1e-6)
 
 
 def _per_path(a, shape, dtype=None):

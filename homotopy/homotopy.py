@@ -148,6 +148,12 @@ class WorkingSystem:
         return tuple((np.array(idx), self.homogenizer[g]) for g, idx in enumerate(self.groups)
                      if self.homogenizer[g] >= 0)
 
+    @cached_property
+    def _affine_spec(self) -> np.ndarray:
+        """:attr:`_affine_groups` for the compiled tracker's checkpoint: per group its homogenising
+        coordinate, its size and its indices, in one int64 array."""
+        return np.array([v for idx, h in self._affine_groups for v in (h, len(idx), *idx)], dtype=np.int64)
+
     def scaled_quality(self, X):
         """Residual and condition number of endpoints, free of the scale of the variables.
 

@@ -53,9 +53,9 @@ import numpy as np
 
 from .bezout import multihomogeneous_bezout_number, total_degree_bezout_number
 from .cycles import incomplete_cycles
-from .endgame import (EndgameOptions, EndgameResult, cauchy_endgame, clearly_finite, endgame_start,
-                      infinity_valuation, valuation_waypoints)
-from .homotopy import MODES, StraightLineHomotopy, homogenize, random_gamma, random_patches
+from .endgame import (EndgameOptions, EndgameResult, cauchy_endgame, clearly_finite, clearly_finite_thresholds,
+                      endgame_start, infinity_valuation, valuation_waypoints)
+from .homotopy import MODES, StraightLineHomotopy, WorkingSystem, homogenize, random_gamma, random_patches
 from .jumps import duplicate_clusters, duplicate_tolerance, find_jumps, projective_distance
 from .precision import PrecisionOptions, escalate
 from .result import STATUS_CODES, PathStatus, SolveResult
@@ -257,7 +257,7 @@ def _joined(states):
     blocks are not judged)."""
     fields = {}
     for k in ("x", "code", "segment", "tau", "t", "accepted", "rejected", "step", "x_waypoints",
-              "residual", "condition", "newton_step", "good"):
+              "residual", "condition", "newton_step", "good", "stage"):
         v = [getattr(q, k) for q in states]
         fields[k] = None if v[0] is None else np.concatenate(v, axis=1)
     return TrackState(clean=np.zeros(len(states[0].x), dtype=bool), **fields)
@@ -299,66 +299,95 @@ def _checkpoint_block(tw, h, X0, wps, tracker, active, deadline, opts, endgame, 
     """The first pass with the valuation waypoints: every path to the last geometric waypoint
     ``t_K`` (the point kept at each), then to ``t = 0`` with refinement and the compiled verdict
     only the paths whose valuation does not already show them diverging: a path to infinity
-    would spend its step budget on the last segment.  Returns one TrackState as if from a single
-    call along ``wps`` (a diverging path left at ``t_K`` stopped in the last segment), the
-    mask of paths tracked before the deadline, and ``infinity`` at the points of its
-    ``x_waypoints`` (the last column: at ``x``), so that nothing measures them again, with the
-    valuation verdict ``(diverging, last)`` of :func:`~homotopy.endgame.infinity_valuation` on the
-    returned state (for the paths tracked: an inactive one gets ``(False, K)``), or None where a
-    path stopped below ``t_K`` (its last point gives the verdict a further estimate: the caller
-    judges again).  Every other path has the same inputs to the
-    verdict here as on the returned state, or (one that reached ``t = 0``) inputs that can only
-    drop the stalled-path rules, which did not find it diverging here."""
+    would spend its step budget on the last segment.  The paths that the measure shows clearly
+    finite at ``t_K`` (:func:`~homotopy.endgame.clearly_finite`, path by path) go on in the same
+    compiled call (``track_waypoints``' checkpoint) when ``infinity`` is a working system's
+    :meth:`~homotopy.homotopy.WorkingSystem.infinity_measure`; the others wait at ``t_K`` for the
+    valuation.  Returns one TrackState as if from a single call along ``wps`` (a diverging path
+    left at ``t_K`` stopped in the last segment), the mask of paths tracked before the
+    deadline, and ``infinity`` at the points of its ``x_waypoints`` (the last column: at ``x``),
+    so that nothing measures them again, with the valuation verdict ``(diverging, last)`` of
+    :func:`~homotopy.endgame.infinity_valuation` on the returned state (for the paths tracked: an
+    inactive one gets ``(False, K)``), or None where a path stopped below ``t_K`` (its last point
+    gives the verdict a further estimate: the caller judges again).  Every other path has the
+    same inputs to the verdict here as on the returned state, or (one that reached ``t = 0``)
+    inputs that can only drop the stalled-path rules, which did not find it diverging here."""
     N, P, _ = X0.shape
     th = opts.threads
     kmax = len(wps) - 2                              # index of t_K
-    st1, tracked = _first_pass(tw, h, X0, wps[:-1], tracker, active, deadline, opts.time_block,
-                               keep_waypoints=True, threads=th)
-    at_k = st1.code == _REACHED
-    mw = infinity(st1.x_waypoints)
-    if active is None:
-        finite = at_k.all() and clearly_finite(mw, endgame)
-    else:                                           # (a re-track: the paths it tracks)
-        act = tracked & active
-        finite = (at_k | ~act).all() and clearly_finite(mw[act], endgame)
-    if finite:                                      # no verdict possible: the valuation's answer
-        seg = np.full((N, P), kmax, dtype=st1.segment.dtype)
-        div, last = np.zeros((N, P), dtype=bool), seg
+    cp = _checkpoint_of(infinity, kmax, endgame)
+    refined = dict(refine_iterations=opts.refine_iterations, quality=quality, verdict=verdict, image=image)
+    if cp is not None:                               # to t = 0 where clearly finite, else to t_K
+        st, tracked = _first_pass(tw, h, X0, wps, tracker, active, deadline, opts.time_block,
+                                  keep_waypoints=True, threads=th, checkpoint=cp, **refined)
+        mw = infinity(st.x_waypoints)                # (the last column: at x)
+        stage = st.stage
+    else:                                            # to t_K, every path
+        st, tracked = _first_pass(tw, h, X0, wps[:-1], tracker, active, deadline, opts.time_block,
+                                  keep_waypoints=True, threads=th)
+        mw = np.concatenate([infinity(st.x_waypoints), infinity(st.x)[..., None]], axis=-1)
+        stage = np.where(st.code == _REACHED, _AT_CHECKPOINT, _BEFORE_CHECKPOINT).astype(np.uint8)
+    act = tracked if active is None else tracked & active
+    went_on = stage == _WENT_ON
+    zero = np.zeros((N, P), dtype=bool)
+    if (went_on | ~act).all():                       # (the common case: nothing waits at t_K)
+        last = np.full((N, P), kmax, dtype=st.segment.dtype)
+        valuation = None if (st.code[went_on] != _REACHED).any() else (zero, last)
+        return replace(st, stage=None), tracked, mw, valuation
+    at_k = stage >= _AT_CHECKPOINT                   # reached t_K (and went on, or waits there)
+    seg = np.where(at_k, kmax, st.segment)           # the state at the end of the first part
+    if cp is None and (at_k | ~act).all() and clearly_finite(mw[act], endgame):
+        div, last = zero, np.full((N, P), kmax, dtype=st.segment.dtype)
     else:
-        seg = np.where(at_k, kmax, st1.segment)
-        m = np.concatenate([mw, mw[..., -1:]], axis=-1)  # (the column of t = 0, not read)
-        div, _, last = infinity_valuation(m, seg, np.zeros((N, P), dtype=bool), endgame, infinity(st1.x), st1.t)
-    # every path on to t = 0 (the common case): the second pass's state is the state
-    every = finite and active is None and deadline is None
-    go = None if every else at_k & ~div & (tracked if active is None else tracked & active)
-    st2, _ = _first_pass(tw, h, st1.x, wps[-2:], tracker, go, deadline, opts.time_block,
-                         refine_iterations=opts.refine_iterations, quality=quality, threads=th,
-                         verdict=verdict, image=image)
-    if every:                                        # (every code is then not TRACKING)
-        st = TrackState(x=st2.x, code=st2.code, segment=kmax + st2.segment, tau=st2.tau, t=st2.t,
-                        accepted=st1.accepted + st2.accepted, rejected=st1.rejected + st2.rejected,
-                        step=st2.step, x_waypoints=np.concatenate([st1.x_waypoints, st2.x[:, :, None, :]], axis=2),
-                        residual=st2.residual, condition=st2.condition, newton_step=st2.newton_step,
-                        good=st2.good, clean=st2.clean)
-        valuation = None if (st2.code != _REACHED).any() else (div, last)
-        return st, tracked, np.concatenate([mw, infinity(st2.x)[..., None]], axis=-1), valuation
+        m_end = np.where(went_on, mw[..., kmax], mw[..., -1])
+        t_end = np.where(at_k, wps[kmax], st.t)
+        m = np.concatenate([mw[..., :kmax + 1], mw[..., kmax:kmax + 1]], axis=-1)  # (the last not read)
+        div, _, last = infinity_valuation(m, seg, zero, endgame, m_end, t_end)
+    waits = stage == _AT_CHECKPOINT
+    go = waits & ~div & act
+    st2, _ = _first_pass(tw, h, st.x, wps[-2:], tracker, go, deadline, opts.time_block, threads=th, **refined)
     on = st2.code != _TRACKING                       # continued (and started before the deadline)
-    if on.all():                                     # (the common case: the second pass's state)
-        x, code, segment, tau, t, step = st2.x, st2.code, kmax + st2.segment, st2.tau, st2.t, st2.step
+    stopped = waits & ~on                            # left at t_K: stopped in the last segment
+    done = went_on | on
+    x = np.where(on[..., None], st2.x, st.x)
+    code = np.where(on, st2.code, np.where(stopped, TrackCode.MIN_STEP_SIZE, st.code))
+    segment = np.where(on, kmax + st2.segment, np.where(went_on, st.segment, seg))
+    tau = np.where(on, st2.tau, np.where(stopped, 0.0, st.tau))
+    t, step = np.where(on, st2.t, st.t), np.where(on, st2.step, st.step)
+
+    def after(a, b):                                 # a field of a finished path (second part if any)
+        return b if a is None else np.where(on, b, a)
+    xw = np.array(st.x_waypoints[..., :kmax + 1, :] if cp is None else st.x_waypoints, copy=True)
+    if cp is None:
+        xw = np.concatenate([xw, x[:, :, None, :]], axis=2)
     else:
-        x = np.where(on[..., None], st2.x, st1.x)
-        stopped = at_k & ~on                         # left at t_K: stopped in the last segment
-        code = np.where(on, st2.code, np.where(stopped, TrackCode.MIN_STEP_SIZE, st1.code))
-        segment, tau = np.where(on, kmax + st2.segment, seg), np.where(on, st2.tau, np.where(stopped, 0.0, st1.tau))
-        t, step = np.where(on, st2.t, st1.t), np.where(on, st2.step, st1.step)
-    xw = np.concatenate([st1.x_waypoints, x[:, :, None, :]], axis=2)
-    st = TrackState(x=x, code=code, segment=segment, tau=tau, t=t, accepted=st1.accepted + st2.accepted,
-                    rejected=st1.rejected + st2.rejected, step=step,
-                    x_waypoints=xw, residual=st2.residual, condition=st2.condition, newton_step=st2.newton_step,
-                    good=st2.good & on, clean=st2.clean & (on | ~(tracked if active is None else active)).all(axis=1))
-    stalled = on & (st2.code != _REACHED)           # stopped below t_K: a further estimate
+        xw[:, :, -1] = x
+    good = np.where(on, st2.good, False if st.good is None else st.good & went_on)
+    stn = TrackState(x=x, code=code, segment=segment, tau=tau, t=t, accepted=st.accepted + st2.accepted,
+                     rejected=st.rejected + st2.rejected, step=step, x_waypoints=xw,
+                     residual=after(st.residual, st2.residual), condition=after(st.condition, st2.condition),
+                     newton_step=after(st.newton_step, st2.newton_step), good=good,
+                     clean=(st2.clean if cp is None else zero[:, 0])
+                     & (done | ~(tracked if active is None else active)).all(axis=1))
+    stalled = done & (code != _REACHED)              # stopped below t_K: a further estimate
     valuation = None if stalled.any() else (div, last)
-    return st, tracked & (on | ~at_k | div), np.concatenate([mw, infinity(x)[..., None]], axis=-1), valuation
+    mw = np.concatenate([mw[..., :kmax + 1], infinity(x)[..., None]], axis=-1)
+    return stn, tracked & (done | ~at_k | div), mw, valuation
+
+
+def _checkpoint_of(infinity, kmax, endgame):
+    """``track_waypoints``' checkpoint for ``infinity``, when it is a working system's
+    :meth:`~homotopy.homotopy.WorkingSystem.infinity_measure` (its affine groups are known to the
+    compiled tracker), else None."""
+    ws = getattr(infinity, "__self__", None)
+    if not isinstance(ws, WorkingSystem) or getattr(infinity, "__func__", None) is not \
+            WorkingSystem.infinity_measure or not ws._affine_groups:
+        return None
+    return kmax, ws._affine_spec, clearly_finite_thresholds(endgame)
+
+
+#: :attr:`~homotopy.tracker.TrackState.stage` of a checkpoint (the compiled tracker's codes)
+_BEFORE_CHECKPOINT, _AT_CHECKPOINT, _WENT_ON = 1, 2, 3
 
 
 def _nonsingular(res, cond, step, opts):

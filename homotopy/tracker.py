@@ -237,6 +237,9 @@ class TrackState:
         for the other paths.
     good : ndarray of bool (N, P) or None;  clean : ndarray of bool (N,) or None
         The verdict, when asked for (see :func:`track_waypoints`).
+    stage : ndarray of uint8 (N, P) or None
+        With a checkpoint (see :func:`track_waypoints`): 0 inactive, 1 ended before the
+        checkpoint, 2 stopped there, 3 went on past it.
     """
 
     x: np.ndarray
@@ -253,6 +256,7 @@ class TrackState:
     newton_step: np.ndarray = None
     good: np.ndarray = None
     clean: np.ndarray = None
+    stage: np.ndarray = None
 
 
 def default_threads() -> int:
@@ -352,7 +356,7 @@ def _points(x0, n, name="x0"):
 
 def track_waypoints(homotopy, x0, waypoints, options: TrackerOptions = DEFAULT, *, active=None,
                     refine_iterations: int = None, quality=None, keep_waypoints: bool = False,
-                    verdict=None, image=None, threads=None) -> TrackState:
+                    verdict=None, image=None, threads=None, checkpoint=None) -> TrackState:
     """Track paths along the straight segments between waypoints of ``t``.
 
     Parameters
@@ -390,6 +394,17 @@ def track_waypoints(homotopy, x0, waypoints, options: TrackerOptions = DEFAULT, 
         coincidence test.
     threads : int, optional
         Worker threads (default: every core of this process).
+    checkpoint : (K, groups, thresholds), optional
+        Stop each path at waypoint ``K`` (``3 <= K`` and at least one segment after it) and let it go
+        on only where the homogenising coordinates show no sign of divergence: with ``m_c`` the
+        measure ``min_g |x_h| / ||x_g||`` over the affine groups at waypoint ``c``, every ratio
+        ``m_{c+1} / m_c`` for ``c = K - 3 .. K - 1`` above ``thresholds[0]`` and ``m_K`` above
+        ``thresholds[1]`` (:func:`homotopy.endgame.clearly_finite`, path by path).  ``groups``:
+        int array holding, per affine group, its homogenising coordinate, its size and its
+        coordinates.  The rest of a path is then tracked as a second call from its point at
+        ``t_K`` would track it (refinement, quality and verdict at the end); the points are kept
+        (``keep_waypoints``), the last column at the point where each path ended, and
+        :attr:`TrackState.stage` says which paths went on.
 
     Returns
     -------
@@ -429,9 +444,20 @@ def track_waypoints(homotopy, x0, waypoints, options: TrackerOptions = DEFAULT, 
         img = _NO_IMAGE if image is None else np.ascontiguousarray(image, dtype=np.int64)
     else:
         v, good, clean, img = _NO_VERDICT, _NO_FLAGS, _NO_FLAGS, _NO_IMAGE
-    _core_ext.track(h.program, h.a, h.delta, x, w, _ALL if active is None else _mask(active, (N, P)),
-                    options._settings(), it, q,
-                    xw, ints, floats, v, img, good, clean, _threads(threads))
+    mask = _ALL if active is None else _mask(active, (N, P))
+    if checkpoint is None:
+        stage = None
+        _core_ext.track(h.program, h.a, h.delta, x, w, mask, options._settings(), it, q,
+                        xw, ints, floats, v, img, good, clean, _threads(threads))
+    else:
+        K, groups, thr = checkpoint
+        if not keep_waypoints:
+            raise ValueError("checkpoint: needs keep_waypoints=True")
+        stage = np.empty((N, P), dtype=np.uint8)
+        _core_ext.track_checkpoint(h.program, h.a, h.delta, x, w, mask, options._settings(), it, q,
+                                   xw, ints, floats, v, img, good, clean, _threads(threads), int(K),
+                                   np.ascontiguousarray(groups, dtype=np.int64),
+                                   np.ascontiguousarray(thr, dtype=np.float64), stage)
     refined = refine_iterations is not None
     return TrackState(x=x, code=ints[..., 0], segment=ints[..., 1], tau=floats[..., 0],
                       t=floats[..., 2:4].view(np.complex128)[..., 0], accepted=ints[..., 2], rejected=ints[..., 3],
@@ -440,7 +466,7 @@ def track_waypoints(homotopy, x0, waypoints, options: TrackerOptions = DEFAULT, 
                       condition=floats[..., 5] if refined else None,
                       newton_step=floats[..., 6] if refined else None,
                       good=good.view(bool) if verdict is not None else None,
-                      clean=clean.view(bool) if verdict is not None else None)
+                      clean=clean.view(bool) if verdict is not None else None, stage=stage)
 
 
 _ALL = np.empty((0, 0), dtype=np.uint8)     # every path active

@@ -149,6 +149,70 @@ struct SharedJobs final : hc::JobSource {
     }
 };
 
+// The checkpoint of track(): each path first to t_K (waypoint K) keeping its points, then, on the
+// worker that ended it, on to the last waypoint (the sequel job, the same as a second call from the
+// point at t_K would be) when the homogenising coordinates show no sign of divergence: of the
+// measures m_c = min over affine groups |x_h| / ||x_g|| at the waypoints c = K - 3 .. K, every
+// ratio m_{c+1} / m_c above q_thr and m_K above floor_thr (homotopy.endgame.clearly_finite, path
+// by path).  stage[k]: 0 inactive, 1 ended before t_K, 2 stopped at t_K, 3 went on.
+struct Checkpoint {
+    int K = 0;                                      // 0: no checkpoint
+    double q_thr = 0.0, floor_thr = 0.0;
+    std::vector<int64_t> h;                         // per affine group: its homogenising coordinate,
+    std::vector<std::vector<int64_t>> idx;          // and its coordinates
+    uint8_t* stage = nullptr;
+
+    double measure(const cx* x) const {
+        double m = std::numeric_limits<double>::infinity();
+        for (size_t g = 0; g < h.size(); ++g) {
+            double s2 = 0.0;
+            for (int64_t i : idx[g]) s2 += hc::norm2(x[i]);
+            m = std::min(m, hc::abs(x[h[g]]) / std::max(std::sqrt(s2), 1e-300));
+        }
+        return m;
+    }
+    bool clearly_finite(const cx* xw, size_t n) const {
+        double prev = measure(xw + (K - 3) * n);
+        for (int c = K - 2; c <= K; ++c) {
+            const double m = measure(xw + c * n);
+            if (!(m / prev > q_thr)) return false;  // (NaN fails)
+            prev = m;
+        }
+        return prev > floor_thr;
+    }
+};
+
+struct CheckpointJobs final : hc::JobSource {
+    std::vector<hc::Job>& first;
+    std::vector<hc::Job>& second;
+    const std::vector<size_t>& path;
+    const Checkpoint& cp;
+    size_t n;
+    std::atomic<size_t>& counter;
+    std::vector<hc::Job*> pending;                  // this worker's sequels
+    CheckpointJobs(std::vector<hc::Job>& f, std::vector<hc::Job>& s, const std::vector<size_t>& p,
+                   const Checkpoint& c, size_t n_, std::atomic<size_t>& k)
+        : first(f), second(s), path(p), cp(c), n(n_), counter(k) {}
+    hc::Job* next() override {
+        if (!pending.empty()) {
+            hc::Job* j = pending.back();
+            pending.pop_back();
+            return j;
+        }
+        size_t k = counter.fetch_add(1);
+        return k < first.size() ? &first[k] : nullptr;
+    }
+    void finished(hc::Job* job) override {
+        if (!job->x_waypoints) return;              // a sequel (the first parts keep their points)
+        const size_t j = static_cast<size_t>(job - first.data());
+        const bool at_k = job->state->code == hc::REACHED;
+        const bool on = at_k && cp.clearly_finite(job->x_waypoints, n);
+        cp.stage[path[j]] = on ? 3 : (at_k ? 2 : 1);
+        if (on) pending.push_back(&second[j]);
+    }
+    bool more_may_follow() const override { return true; }
+};
+
 // (the caller has released the GIL)
 void run_jobs_parallel(const hc::Program& P, const hc::Settings& s, std::vector<hc::Job>& jobs, int threads) {
     std::atomic<size_t> counter{0};
@@ -228,10 +292,10 @@ void verdicts(const hc::Program& P, const cx* X, size_t N, size_t Pn, const int3
     }
 }
 
-void track(const hc::Program& P, In<cplx> a, In<cplx> delta, Buf<cplx> x, In<cplx> waypoints,
-           In<uint8_t> active, const hc::Settings& s, int refine_iterations, nb::object quality,
-           Buf<cplx> x_waypoints, Buf<int32_t> ints, Buf<double> floats, In<double> verdict,
-           In<int64_t> image, Buf<uint8_t> good, Buf<uint8_t> clean, int threads) {
+void track_impl(const hc::Program& P, In<cplx> a, In<cplx> delta, Buf<cplx> x, In<cplx> waypoints,
+                In<uint8_t> active, const hc::Settings& s, int refine_iterations, nb::object quality,
+                Buf<cplx> x_waypoints, Buf<int32_t> ints, Buf<double> floats, In<double> verdict,
+                In<int64_t> image, Buf<uint8_t> good, Buf<uint8_t> clean, int threads, const Checkpoint& cp) {
     require(x.ndim() == 3 && x.shape(2) == static_cast<size_t>(P.n),
             "x must have shape (N, P, n) with n = " + std::to_string(P.n));
     const size_t N = x.shape(0), Pn = x.shape(1), n = P.n;
@@ -272,6 +336,10 @@ void track(const hc::Program& P, In<cplx> a, In<cplx> delta, Buf<cplx> x, In<cpl
         std::fill(fk, fk + F_RESIDUAL, 0.0);
         std::fill(fk + F_RESIDUAL, fk + N_FLOATS, std::numeric_limits<double>::infinity());
     }
+    const bool checkpoint = cp.K > 0;
+    std::vector<hc::PathState> states1(checkpoint ? N * Pn : 0);
+    std::vector<hc::Job> sequels;
+    std::vector<size_t> path;
     for (size_t k = 0; k < N * Pn; ++k) {
         if (!act[k]) continue;
         const size_t i = k / Pn;
@@ -288,11 +356,52 @@ void track(const hc::Program& P, In<cplx> a, In<cplx> delta, Buf<cplx> x, In<cpl
         j.residual = F + k * N_FLOATS + F_RESIDUAL;
         j.condition = F + k * N_FLOATS + F_CONDITION;
         j.newton_step = F + k * N_FLOATS + F_NEWTON;
+        if (checkpoint) {                            // to t_K, keeping the points; the rest is the sequel's
+            hc::Job first = j;
+            first.n_segments = cp.K;
+            first.refine_iterations = -1;
+            first.quality = nullptr;
+            first.residual = first.condition = first.newton_step = nullptr;
+            first.state = &states1[k];
+            j.waypoints += cp.K;
+            j.n_segments = static_cast<int>(K1 - 1) - cp.K;
+            j.x_waypoints = nullptr;
+            sequels.push_back(j);
+            path.push_back(k);
+            j = first;
+        }
         jobs.push_back(j);
     }
-    run_parallel(P, s, jobs, threads);
-    for (size_t k = 0; k < N * Pn; ++k)
-        if (act[k]) write_state(states[k], I + k * N_INTS, F + k * N_FLOATS);
+    if (checkpoint) {
+        nb::gil_scoped_release release;
+        std::atomic<size_t> counter{0};
+        const int workers = std::max(1, std::min(threads, static_cast<int>(jobs.size()) / 8));
+        hc::Pool::run(workers, [&](int) {
+            CheckpointJobs src(jobs, sequels, path, cp, n, counter);
+            hc::run_jobs(P, s, src, HC_WIDE ? 4 : 2);
+        });
+    } else {
+        run_parallel(P, s, jobs, threads);
+    }
+    for (size_t k = 0; k < N * Pn; ++k) {
+        if (!act[k]) continue;
+        if (!checkpoint) {
+            write_state(states[k], I + k * N_INTS, F + k * N_FLOATS);
+            continue;
+        }
+        const hc::PathState& s1 = states1[k];
+        int32_t* ik = I + k * N_INTS;
+        if (cp.stage[k] == 3) {                      // the sequel's state, its segments after the first's
+            write_state(states[k], ik, F + k * N_FLOATS);
+            ik[I_SEGMENT] += cp.K;
+            ik[I_ACCEPTED] += s1.accepted;
+            ik[I_REJECTED] += s1.rejected;
+        } else {
+            write_state(s1, ik, F + k * N_FLOATS);
+        }
+        if (keep)                                    // the last column: the point where the path is
+            std::copy(X + k * n, X + (k + 1) * n, XW + (k * K1 + K1 - 1) * n);
+    }
     if (verdict.size() > 0) {
         require(verdict.ndim() == 1 && verdict.shape(0) == 3, "verdict must hold 3 thresholds");
         require(refine_iterations >= 0, "verdict: needs the refinement and quality at the end");
@@ -302,6 +411,49 @@ void track(const hc::Program& P, In<cplx> a, In<cplx> delta, Buf<cplx> x, In<cpl
         verdicts(P, X, N, Pn, ints.data(), F, act, verdict.data(),
                  image.size() ? image.data() : nullptr, good.data(), clean.data());
     }
+}
+
+void track(const hc::Program& P, In<cplx> a, In<cplx> delta, Buf<cplx> x, In<cplx> waypoints,
+           In<uint8_t> active, const hc::Settings& s, int refine_iterations, nb::object quality,
+           Buf<cplx> x_waypoints, Buf<int32_t> ints, Buf<double> floats, In<double> verdict,
+           In<int64_t> image, Buf<uint8_t> good, Buf<uint8_t> clean, int threads) {
+    track_impl(P, a, delta, x, waypoints, active, s, refine_iterations, quality, x_waypoints, ints, floats,
+               verdict, image, good, clean, threads, Checkpoint{});
+}
+
+// track() with the checkpoint at waypoint K (see Checkpoint): groups holds, per affine group, its
+// homogenising coordinate, its size and its coordinates; thresholds (q_thr, floor_thr); stage (N, P)
+// receives each path's stage.  The points are kept (x_waypoints), the last column at the end point.
+void track_checkpoint(const hc::Program& P, In<cplx> a, In<cplx> delta, Buf<cplx> x, In<cplx> waypoints,
+                      In<uint8_t> active, const hc::Settings& s, int refine_iterations, nb::object quality,
+                      Buf<cplx> x_waypoints, Buf<int32_t> ints, Buf<double> floats, In<double> verdict,
+                      In<int64_t> image, Buf<uint8_t> good, Buf<uint8_t> clean, int threads, int K,
+                      In<int64_t> groups, In<double> thresholds, Buf<uint8_t> stage) {
+    const size_t K1 = waypoints.shape(waypoints.ndim() - 1);
+    require(K >= 3 && static_cast<size_t>(K) + 1 < K1, "checkpoint: need 3 <= K < the last waypoint");
+    require(x_waypoints.size() > 0, "checkpoint: the points at the waypoints are kept");
+    require(x.ndim() == 3 && stage.ndim() == 2 && stage.shape(0) == x.shape(0) && stage.shape(1) == x.shape(1),
+            "stage must have shape (N, P)");
+    require(thresholds.ndim() == 1 && thresholds.shape(0) == 2, "thresholds: (q_thr, floor_thr)");
+    Checkpoint cp;
+    cp.K = K;
+    cp.q_thr = thresholds.data()[0];
+    cp.floor_thr = thresholds.data()[1];
+    const int64_t* g = groups.data();
+    for (size_t r = 0; r < groups.size();) {
+        require(r + 2 <= groups.size() && r + 2 + static_cast<size_t>(g[r + 1]) <= groups.size(),
+                "groups: (h, size, coordinates...) per affine group");
+        cp.h.push_back(g[r]);
+        cp.idx.emplace_back(g + r + 2, g + r + 2 + g[r + 1]);
+        for (int64_t i : cp.idx.back()) require(i >= 0 && i < P.n, "groups: a coordinate out of range");
+        require(g[r] >= 0 && g[r] < P.n, "groups: a homogenising coordinate out of range");
+        r += 2 + static_cast<size_t>(g[r + 1]);
+    }
+    require(!cp.h.empty(), "checkpoint: needs an affine group");
+    std::fill(stage.data(), stage.data() + stage.size(), 0);
+    cp.stage = stage.data();
+    track_impl(P, a, delta, x, waypoints, active, s, refine_iterations, quality, x_waypoints, ints, floats,
+               verdict, image, good, clean, threads, cp);
 }
 
 // Scratch space of report_point (allocated once per thread, not per point).
@@ -895,6 +1047,9 @@ NB_MODULE(HC_MODULE, m) {
     m.def("track", &track, "program"_a, "a"_a, "delta"_a, "x"_a, "waypoints"_a, "active"_a, "settings"_a,
           "refine_iterations"_a, "quality"_a.none(), "x_waypoints"_a, "ints"_a, "floats"_a, "verdict"_a,
           "image"_a, "good"_a, "clean"_a, "threads"_a);
+    m.def("track_checkpoint", &track_checkpoint, "program"_a, "a"_a, "delta"_a, "x"_a, "waypoints"_a, "active"_a,
+          "settings"_a, "refine_iterations"_a, "quality"_a.none(), "x_waypoints"_a, "ints"_a, "floats"_a,
+          "verdict"_a, "image"_a, "good"_a, "clean"_a, "threads"_a, "K"_a, "groups"_a, "thresholds"_a, "stage"_a);
     m.def("cauchy_endgame", &cauchy_endgame, "program"_a, "a"_a, "delta"_a, "patches"_a, "x0"_a, "active"_a,
           "radius0"_a, "settings"_a, "samples"_a, "max_winding"_a, "max_rounds"_a, "ratio"_a, "tol"_a, "x"_a,
           "winding"_a, "steps"_a, "converged"_a, "accuracy"_a, "radius"_a, "principal"_a, "threads"_a,
