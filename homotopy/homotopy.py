@@ -769,6 +769,13 @@ class HomotopyStructure:
     def n_terms(self) -> int:
         return len(self.equation)
 
+    @cached_property
+    def _in_place(self):
+        """Whether the target's and the start's terms are the merged ones, in order."""
+        U = len(self.equation)
+        return tuple(bool(len(i) == U and np.array_equal(i, np.arange(U))) for i in
+                     (self.target_index, self.start_index))
+
 
 _STRUCTURES: dict = {}
 
@@ -783,15 +790,16 @@ def homotopy_structure(target: PolynomialSystem, start: PolynomialSystem = None)
         coordinates).  ``start`` defaults to ``target`` (parameter homotopies).
     """
     start = target if start is None else start
+    # (the keys hold the structures that the checks below read: a pair found has passed them)
+    key = (target._structure_key(), start._structure_key(), start is target)   # (each cached per system)
+    s = _STRUCTURES.get(key)
+    if s is not None:
+        return s
     if target.n_variables != start.n_variables or target.n_equations != start.n_equations:
         raise ValueError("start must have the same variables and number of equations as target")
     groups = tuple(tuple(g.indices) for g in target.groups)
     if not all(g.projective for g in target.groups):
         raise ValueError("target: every group must be projective (use homogenize first)")
-    key = (target._structure_key(), start._structure_key(), start is target)   # (each cached per system)
-    s = _STRUCTURES.get(key)
-    if s is not None:
-        return s
     n, m = target.n_variables, target.n_equations
     tF = len(target.term_equation)
     if start is target:
@@ -838,8 +846,10 @@ def _scaled_norms(c, equation, m):
     return M * np.sqrt(s2)
 
 
-def _scatter(index, unique, coef, width):
-    coef = np.atleast_2d(coef)
+def _scatter(index, unique, coef, width, identity=False):
+    """The merged coefficients (rows of ``width``) of terms ``coef`` (2-D) at ``index``; a copy."""
+    if identity:                                    # (every term in place: the same numbers)
+        return np.array(coef, dtype=np.complex128, copy=True)
     out = np.zeros((coef.shape[0], width), dtype=np.complex128)
     if unique:
         out[:, index] = coef
@@ -920,8 +930,8 @@ class StraightLineHomotopy:
             sF = np.maximum(_scaled_norms(cF, target_equation, m), 1e-150)
         cF = cF / sF[:, target_equation]
         U = structure.n_terms
-        a = _scatter(structure.target_index, structure.target_unique, cF, U)
-        b = _scatter(structure.start_index, structure.start_unique, cG, U)
+        a = _scatter(structure.target_index, structure.target_unique, cF, U, structure._in_place[0])
+        b = _scatter(structure.start_index, structure.start_unique, cG, U, structure._in_place[1])
         self._set(structure, a, b, gamma, patches, sF)
 
     @classmethod
@@ -947,12 +957,16 @@ class StraightLineHomotopy:
         self.program = structure.program
         self.n = structure.n
         self.n_equations = structure.n_equations
-        N = max(a.shape[0], b.shape[0], np.size(gamma))
+        scalar = isinstance(gamma, (int, float, complex, np.number)) or np.ndim(gamma) == 0
+        N = max(a.shape[0], b.shape[0], 1 if scalar else np.size(gamma))
         self.a = np.ascontiguousarray(a)
         self.b = np.ascontiguousarray(b)
-        self.gamma = np.full(N, gamma, dtype=np.complex128) if np.ndim(gamma) == 0 else \
-            np.broadcast_to(np.asarray(gamma, dtype=np.complex128), (N,)).copy()
-        g = self.gamma[:, None] if np.ndim(gamma) else complex(gamma)
+        if scalar:
+            self.gamma = np.empty(N, dtype=np.complex128)
+            self.gamma.fill(gamma)
+        else:
+            self.gamma = np.broadcast_to(np.asarray(gamma, dtype=np.complex128), (N,)).copy()
+        g = complex(gamma) if scalar else self.gamma[:, None]
         self.delta = np.ascontiguousarray(g * self.b - self.a)
         if patches is not None:
             A = np.asarray(patches, dtype=np.complex128)
