@@ -50,8 +50,8 @@ import numpy as np
 
 from .bezout import multihomogeneous_bezout_number, total_degree_bezout_number
 from .cycles import incomplete_cycles
-from .endgame import (EndgameOptions, EndgameResult, cauchy_endgame, clearly_finite, endgame_start,
-                      infinity_valuation, valuation_waypoints)
+from .endgame import (EndgameOptions, EndgameResult, _chart_patches, cauchy_endgame, clearly_finite,
+                      endgame_start, infinity_valuation, to_chart, valuation_waypoints)
 from .homotopy import MODES, StraightLineHomotopy, homogenize, random_gamma, random_patches
 from .jumps import duplicate_clusters, duplicate_tolerance, find_jumps, projective_distance
 from .precision import PrecisionOptions, escalate
@@ -67,6 +67,10 @@ _EPS = np.finfo(float).eps
 #: Largest principal part (relative) of an endgame's samples whose limit can be a singular root
 #: (see _classify_limits): half the digits of double precision.
 _PRINCIPAL_TOL = float(np.sqrt(_EPS))
+_DD_EPS = 2.0 ** -106           # unit roundoff of double-double
+#: Newton steps at t = 0 from outside a cluster of c roots before the polish (see _resolve_clusters):
+#: they shrink the distance by (c - 1) / c each; 40 take 0.05 to 5e-14 for c = 2 and to 5e-9 for c = 3.
+_CLUSTER_NEWTON = 40
 _SUCCESS = STATUS_CODES[PathStatus.SUCCESS]
 _SINGULAR = STATUS_CODES[PathStatus.SINGULAR]
 _FAILED = STATUS_CODES[PathStatus.FAILED]
@@ -147,9 +151,15 @@ class SolverOptions:
         confirms -- the same limit (projective distance below
         ``sqrt(duplicate_tol)``) with the same winding number from the tighter
         tracker, or a winding number ``c`` that ``c`` ends share at that point
-        (the whole cycle of a multiple root) -- is no longer suspect: fresh
-        gammas are spent only on what the trackers have not settled.  Default
-        False.
+        (the whole cycle of a multiple root), or a winding-1 limit that Newton in
+        double-double shows to be a simple root no other end shares (singular
+        only by its condition, which no gamma changes), or a singular limit that
+        a fresh-gamma run found again with its whole cycle -- is no longer
+        suspect: fresh gammas are spent only on what the trackers have not
+        settled.  The mean of a cluster of simple roots that the endgame's loops
+        cannot tell apart (near a critical surface) is resolved into its roots
+        by Newton at ``t = 0`` where that can be verified
+        (``_resolve_clusters``).  Default False.
     time_limit : float or None
         Seconds a solve may take.  The first pass then tracks the paths in
         blocks (of ``time_block`` paths) and starts no block after the limit;
@@ -542,7 +552,8 @@ def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None, ima
         steps = steps + E.steps
         done = _classify_limits(h, E, eg, ends, opts, infinity, quality, chart)
         more, extra, where = _deeper_endgames(tw, ew, h, xs, rs, E, eg & E.converged & ~done, ends, endgame,
-                                              tracker, opts, infinity, quality, chart, deadline)
+                                              tracker, opts, infinity, quality, chart, deadline,
+                                              None if cycles is None else cycles[0])
         done |= more
         steps = steps + extra
         if cycles is not None:             # where each singular verdict's endgame started
@@ -568,7 +579,7 @@ def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None, ima
 
 
 def _deeper_endgames(tw, ew, h, xs, rs, E, wrong, ends, endgame, tracker, opts, infinity, quality, chart,
-                     deadline):
+                     deadline, symmetry=None):
     """The endgame again, from deeper inside, for the paths ``wrong`` whose estimates converged
     to a point that is not a root (no verdict from :func:`_classify_limits`).
 
@@ -599,7 +610,16 @@ def _deeper_endgames(tw, ew, h, xs, rs, E, wrong, ends, endgame, tracker, opts, 
     floor = _deepest_endgame(endgame)
     # the deepest converged estimates of a cluster's mean, and where their endgame started
     last, pend, last_at = E, wrong & _cluster_mean(E), (x, r)
+    # a family whose roots are simple for generic data (and no chart): a cluster of them is
+    # resolved by Newton at t = 0 where it can be, before the loops go deeper
+    resolve = opts.expect_nonsingular and chart is None
     while not _past(deadline):
+        if resolve and wrong.any():
+            hit = _resolve_clusters(h, x, E, wrong, ends, opts, quality, symmetry)
+            got |= hit
+            _at(where, hit, x, r, E.radius)
+            wrong &= ~hit
+            pend &= ~hit
         go = wrong & (rd >= floor) & (rd < r)
         if not go.any():
             break
@@ -621,6 +641,85 @@ def _deeper_endgames(tw, ew, h, xs, rs, E, wrong, ends, endgame, tracker, opts, 
         _at(where, late, *last_at, last.radius)
         got |= late
     return got, steps, where
+
+
+def _resolve_clusters(h, x, E, wrong, ends, opts, quality, symmetry):
+    """Clusters of simple roots whose endgame gave their mean, resolved by Newton at ``t = 0``.
+
+    Near a critical surface a double (or triple) root splits into simple roots a distance
+    ``~delta`` apart (``~sqrt(delta)`` for a triple one); the endgame's loops enclose the
+    branch points of the cluster down to ``|t| ~ delta**c`` and agree on the mean of its ``c``
+    roots (a cycle of winding number ``c``, see :func:`_classify_limits`), so that only loops in
+    double-double far inside (``|t| ~ 1e-12``) tell the roots apart, or none.  Here, for the
+    paths ``wrong`` with such a mean (winding number ``c >= 2``): Newton at ``t = 0`` from each
+    path's point where that endgame started (``x``; outside the cluster Newton contracts
+    towards the root in the path's own sector, by ``(c - 1) / c`` a step), then
+    polished in double-double (:func:`~homotopy.tracker.track_adaptive`, no tracking).  A
+    cluster -- ``c`` ends of the instance with that mean and winding number, images under
+    ``symmetry`` included, no path twice -- is resolved when its ``c`` polished points are simple
+    roots (last correction within ``64 u cond``, ``u = 2**-106``), pairwise apart by more than
+    ``duplicate_tol`` and ``64 u cond``, and their mean in the homotopy's chart is the
+    endgame's mean to ``1e-3`` of their smallest distance (the mean of a cycle's samples over
+    loops enclosing all its branch points is the mean of its limits; roots not of this cluster
+    would move it by a fraction of their distance).  The paths then end at their roots,
+    judged as the endgame's winding-1 limits are (:func:`_nonsingular` after Newton in double:
+    success, else singular).  Returns the mask of the resolved paths."""
+    got = np.zeros(wrong.shape, dtype=bool)
+    cand = wrong & E.converged & (E.winding >= 2)
+    if not cand.any():
+        return got
+    N, P = wrong.shape
+    groups, tol = h.groups, opts.duplicate_tol
+    M, W, C = E.x, E.winding, cand                  # members: (path, imaged) -> index p or P + p
+    if symmetry is not None:
+        M, W, C = np.concatenate([M, symmetry(M)], axis=1), np.concatenate([W, W], axis=1), np.concatenate([C, C], axis=1)
+    clusters = []                                    # (instance, member indices) of the whole ones
+    for i in np.nonzero(cand.any(axis=1))[0]:
+        todo = np.nonzero(C[i])[0]
+        while len(todo):
+            c = int(W[i, todo[0]])
+            near = (projective_distance(M[i][todo[0]][None, :], M[i][todo], groups) < np.sqrt(tol)) & (W[i][todo] == c)
+            grp, todo = todo[near], todo[~near]
+            if len(grp) == c and len(set((grp % P).tolist())) == c:
+                clusters.append((i, grp))
+    if not clusters:
+        return got
+    go = np.zeros((N, P), dtype=bool)
+    for i, grp in clusters:
+        go[i, grp % P] = True
+    xn = x
+    for _ in range(_CLUSTER_NEWTON):            # linear convergence until inside the cluster
+        xn, _, _, _ = refine(h, xn, 0.0, iterations=1, mask=go, threads=opts.threads)
+    st = track_adaptive(h, xn, (0.0, 0.0), active=go, start_high=True, track=False, threads=opts.threads)
+    simple = go & (st.code == _REACHED) & (st.newton_step <= 64 * _DD_EPS * st.condition)
+    Z, sep = st.x, np.fmax(tol, 64 * _DD_EPS * st.condition)
+    if symmetry is not None:
+        Z, sep, simple = (np.concatenate([a, b], axis=1) for a, b in ((Z, symmetry(Z)), (sep, sep), (simple, simple)))
+    A = _chart_patches(h)
+    Zc, Mc = to_chart(Z, groups, A), to_chart(M, groups, A)
+    for i, grp in clusters:
+        c = len(grp)
+        if not simple[i][grp].all():
+            continue
+        Dz = projective_distance(Z[i][grp][:, None, :], Z[i][grp][None, :, :], groups)
+        Dz[np.arange(c), np.arange(c)] = np.inf
+        mean = Mc[i][grp].mean(axis=0)
+        off = np.linalg.norm(Zc[i][grp].mean(axis=0) - mean) / np.linalg.norm(mean)
+        if (Dz > np.fmax(sep[i][grp][:, None], sep[i][grp][None, :])).all() and off <= 1e-3 * Dz.min():
+            got[i, grp % P] = True
+    if not got.any():
+        return got
+    xr, resr, condr, stpr = refine(h, st.x, 0.0, iterations=opts.refine_iterations, mask=got, quality=quality,
+                                   threads=opts.threads)
+    nons = got & _nonsingular(resr, condr, stpr, opts)
+    _, res0, cond0, _ = refine(h, st.x, 0.0, iterations=0, mask=got & ~nons, quality=quality, threads=opts.threads)
+    ends["x"] = np.where(nons[..., None], xr, np.where(got[..., None], st.x, ends["x"]))
+    ends["res"] = np.where(nons, resr, np.where(got, res0, ends["res"]))
+    ends["cond"] = np.where(nons, condr, np.where(got, cond0, ends["cond"]))
+    ends["status"][nons] = _SUCCESS
+    ends["status"][got & ~nons] = _SINGULAR
+    ends["winding"][got] = 1
+    return got
 
 
 def _endgame_deeper(tw, ew, h, x, r, rd, go, ends, endgame, tracker, opts, infinity, quality, chart):
@@ -841,6 +940,78 @@ def _whole_cycles(out, inst, redo, groups, tol, symmetry):
     return cand & ~incomplete_cycles(out["x"][inst], S, W, cand, groups, tol, symmetry, _SINGULAR, _SUCCESS)
 
 
+def _simple_singular(h, out, inst, redo, groups, tol, symmetry, threads=None):
+    """Re-tracked paths (``redo`` (k, P) of the instances ``inst``, ``h`` their homotopy) ending
+    singular with winding number 1 at a simple root that no other end of the instance shares.
+
+    Such an end is the limit of a path whose endgame loops (in adaptive precision) closed after
+    one turn, accepted by the endgame's root test: singular only by its condition number (above
+    ``singular_condition``), as near a critical surface, where a double root has split into two
+    roots a distance ``~delta`` apart with condition ``~1/delta``.  It is polished by Newton at
+    ``t = 0`` in double-double (:func:`~homotopy.tracker.track_adaptive`, no tracking); it is a
+    simple root when the last correction is within ``64 u cond`` (``u = 2**-106``, the attainable
+    accuracy of a double-double Newton fixed point; at a multiple root or a cluster's mean Newton
+    converges only linearly).  It is alone when no other finite end of the instance (images under
+    ``symmetry`` included) is within the larger of the two ends' tolerances: for such polished
+    roots ``duplicate_tol`` or ``64 u cond``, for the other ends
+    :func:`~homotopy.jumps.duplicate_tolerance` (``duplicate_tol`` or ``64 eps cond``), the
+    distances taken from the polished root.  The condition is the root's, not the path's: a fresh
+    gamma finds the same root with the same condition, so the repair rounds are not spent on it;
+    two paths at one root (a jump, which the coincidence test of the non-singular ends does not
+    see), or a root near a cluster's mean, are not settled.  Returns the mask (k, P)."""
+    S, W = out["status"][inst], out["winding"][inst]
+    cand = redo & (S == _SINGULAR) & (W == 1)
+    if not cand.any():
+        return cand
+    X = out["x"][inst]
+    st = track_adaptive(h, X, (0.0, 0.0), active=cand, start_high=True, track=False, threads=threads)
+    simple = cand & (st.code == _REACHED) & (st.newton_step <= 64 * _DD_EPS * st.condition)
+    finite = (S == _SINGULAR) | (S == _SUCCESS)
+    Z = np.where(simple[..., None], st.x, X)
+    tol = np.where(simple, np.fmax(tol, 64 * _DD_EPS * st.condition), duplicate_tolerance(out["condition"][inst], tol))
+    Z2, f2, t2 = Z, finite, tol
+    if symmetry is not None:
+        Z2 = np.concatenate([Z, symmetry(Z)], axis=1)
+        f2, t2 = np.concatenate([finite, finite], axis=1), np.concatenate([tol, tol], axis=1)
+    alone = np.zeros_like(cand)
+    for i in np.nonzero(simple.any(axis=1))[0]:
+        p = np.nonzero(simple[i])[0]
+        D = projective_distance(Z[i][p][:, None, :], Z2[i][None, :, :], groups)       # (k, P')
+        near = (D < np.fmax(tol[i][p][:, None], t2[i][None, :])) & f2[i][None, :]
+        near[np.arange(len(p)), p] = False                                           # the end itself
+        alone[i, p] = ~near.any(axis=1)
+    return alone
+
+
+def _found_again(old, new, groups, tol, symmetry):
+    """Singular ends of ``old`` (dict of (k, P) arrays x, status, winding) that a run with a fresh
+    gamma, ``new``, found again: as many ends of ``new`` as of ``old`` (images under ``symmetry``
+    included) are singular with that winding number at that limit (projective distance below
+    ``sqrt(tol)``).  Paths are not compared one by one: a fresh gamma sends a start point to
+    another root, but a singular limit with its whole cycle is a property of the system."""
+    def ends(d):
+        X, S, W = d["x"], d["status"], d["winding"]
+        if symmetry is not None:
+            X = np.concatenate([X, symmetry(X)], axis=1)
+            S, W = np.concatenate([S, S], axis=1), np.concatenate([W, W], axis=1)
+        return X, S == _SINGULAR, W
+    cand = old["status"] == _SINGULAR
+    out = np.zeros_like(cand)
+    if not cand.any():
+        return out
+    (Xo, So, Wo), (Xn, Sn, Wn) = ends(old), ends(new)
+    r = np.sqrt(tol)
+    for i in np.nonzero(cand.any(axis=1))[0]:
+        p = np.nonzero(cand[i])[0]
+        x, w = old["x"][i][p], old["winding"][i][p]
+        n_old = ((projective_distance(x[:, None, :], Xo[i][None], groups) < r) & So[i][None]
+                 & (Wo[i][None] == w[:, None])).sum(axis=1)
+        n_new = ((projective_distance(x[:, None, :], Xn[i][None], groups) < r) & Sn[i][None]
+                 & (Wn[i][None] == w[:, None])).sum(axis=1)
+        out[i, p] = n_new == n_old
+    return out
+
+
 def _with_adaptive_loops(endgame):
     """``endgame`` with the loops that double precision cannot track tracked in double-double
     (``EndgameOptions.adaptive_loops``): the endgame of the re-tracking passes and of the
@@ -1029,6 +1200,8 @@ def solve_homotopy(h: StraightLineHomotopy, X0, *, options: SolverOptions = Solv
         _absorb_into_singular(out, groups, options.duplicate_tol)
         if options.expect_nonsingular:
             confirmed[inst] |= _whole_cycles(out, inst, redo[inst], groups, options.duplicate_tol, symmetry)
+            confirmed[inst] |= _simple_singular(h.select(inst), out, inst, redo[inst], groups, options.duplicate_tol,
+                                                symmetry, options.threads)
         involved, nj = _jumps(out, groups, options, symmetry)
     # 2. instances still inconsistent: every path again with a fresh gamma; keep the better run
     for _ in range(options.max_repair_rounds):
@@ -1049,6 +1222,10 @@ def solve_homotopy(h: StraightLineHomotopy, X0, *, options: SolverOptions = Solv
         score_old = nj[inst] + suspect(out["status"][inst]).sum(axis=1)
         score_new = nj2 + suspect(sub["status"]).sum(axis=1)
         better = score_new < score_old
+        if options.expect_nonsingular and not better.all():      # a run no better: what it found again
+            ib = inst[~better]
+            confirmed[ib] |= _found_again(_ends_of(out, ib), {k: sub[k][~better] for k in ("x", "status", "winding")},
+                                          groups, options.duplicate_tol, symmetry)
         if better.any():
             bi = inst[better]
             m = np.ones((len(bi), P), dtype=bool)
