@@ -655,8 +655,9 @@ def _resolve_clusters(h, x, E, wrong, ends, opts, quality, symmetry):
     path's point where that endgame started (``x``; outside the cluster Newton contracts
     towards the root in the path's own sector, by ``(c - 1) / c`` a step), then
     polished in double-double (:func:`~homotopy.tracker.track_adaptive`, no tracking).  A
-    cluster -- ``c`` ends of the instance with that mean and winding number, images under
-    ``symmetry`` included, no path twice -- is resolved when its ``c`` polished points are simple
+    cluster -- ``c`` ends of the instance with that mean (to ``duplicate_tol`` or 64 times the
+    estimates' accuracy) and winding number, images under ``symmetry`` included, no path twice
+    -- is resolved when its ``c`` polished points are simple
     roots (last correction within ``64 u cond``, ``u = 2**-106``), pairwise apart by more than
     ``duplicate_tol`` and ``64 u cond``, and their mean in the homotopy's chart is the
     endgame's mean to ``1e-3`` of their smallest distance (the mean of a cycle's samples over
@@ -670,15 +671,17 @@ def _resolve_clusters(h, x, E, wrong, ends, opts, quality, symmetry):
         return got
     N, P = wrong.shape
     groups, tol = h.groups, opts.duplicate_tol
-    M, W, C = E.x, E.winding, cand                  # members: (path, imaged) -> index p or P + p
+    # members: (path, imaged) -> index p or P + p; one cycle's means agree to their accuracy
+    M, W, C, acc = E.x, E.winding, cand, np.fmax(tol, 64 * E.accuracy)
     if symmetry is not None:
-        M, W, C = np.concatenate([M, symmetry(M)], axis=1), np.concatenate([W, W], axis=1), np.concatenate([C, C], axis=1)
+        M, W, C, acc = (np.concatenate([a, b], axis=1) for a, b in ((M, symmetry(M)), (W, W), (C, C), (acc, acc)))
     clusters = []                                    # (instance, member indices) of the whole ones
     for i in np.nonzero(cand.any(axis=1))[0]:
         todo = np.nonzero(C[i])[0]
         while len(todo):
             c = int(W[i, todo[0]])
-            near = (projective_distance(M[i][todo[0]][None, :], M[i][todo], groups) < np.sqrt(tol)) & (W[i][todo] == c)
+            near = ((projective_distance(M[i][todo[0]][None, :], M[i][todo], groups)
+                     < np.fmax(acc[i, todo[0]], acc[i][todo])) & (W[i][todo] == c))
             grp, todo = todo[near], todo[~near]
             if len(grp) == c and len(set((grp % P).tolist())) == c:
                 clusters.append((i, grp))
