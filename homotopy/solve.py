@@ -671,7 +671,9 @@ def _resolve_clusters(h, x, E, wrong, ends, opts, quality, symmetry):
         return got
     N, P = wrong.shape
     groups, tol = h.groups, opts.duplicate_tol
-    # members: (path, imaged) -> index p or P + p; one cycle's means agree to their accuracy
+    # members: (path, imaged) -> index p or P + p.  One cycle's means agree to their accuracy in
+    # one frame; a mean and an image's differ at second order in the cluster's size (each is a
+    # mean in the fixed chart, which the symmetry does not preserve): sqrt(duplicate_tol) there
     M, W, C, acc = E.x, E.winding, cand, np.fmax(tol, 64 * E.accuracy)
     if symmetry is not None:
         M, W, C, acc = (np.concatenate([a, b], axis=1) for a, b in ((M, symmetry(M)), (W, W), (C, C), (acc, acc)))
@@ -679,9 +681,9 @@ def _resolve_clusters(h, x, E, wrong, ends, opts, quality, symmetry):
     for i in np.nonzero(cand.any(axis=1))[0]:
         todo = np.nonzero(C[i])[0]
         while len(todo):
-            c = int(W[i, todo[0]])
-            near = ((projective_distance(M[i][todo[0]][None, :], M[i][todo], groups)
-                     < np.fmax(acc[i, todo[0]], acc[i][todo])) & (W[i][todo] == c))
+            m, c = todo[0], int(W[i, todo[0]])
+            lim = np.where((todo >= P) == (m >= P), np.fmax(acc[i, m], acc[i][todo]), np.sqrt(tol))
+            near = (projective_distance(M[i][m][None, :], M[i][todo], groups) < lim) & (W[i][todo] == c)
             grp, todo = todo[near], todo[~near]
             if len(grp) == c and len(set((grp % P).tolist())) == c:
                 clusters.append((i, grp))
@@ -699,15 +701,19 @@ def _resolve_clusters(h, x, E, wrong, ends, opts, quality, symmetry):
     if symmetry is not None:
         Z, sep, simple = (np.concatenate([a, b], axis=1) for a, b in ((Z, symmetry(Z)), (sep, sep), (simple, simple)))
     A = _chart_patches(h)
-    Zc, Mc = to_chart(Z, groups, A), to_chart(M, groups, A)
+    Zc = to_chart(Z, groups, A)
     for i, grp in clusters:
         c = len(grp)
+        # the frame of a member tracked as it is (else of the images): there the mean of its
+        # cycle's samples, E.x, is the mean of the cycle's roots in the chart
+        ref = grp[np.argmin(grp >= P)]
+        roots = grp if ref < P else grp - P
         if not simple[i][grp].all():
             continue
         Dz = projective_distance(Z[i][grp][:, None, :], Z[i][grp][None, :, :], groups)
         Dz[np.arange(c), np.arange(c)] = np.inf
-        mean = Mc[i][grp].mean(axis=0)
-        off = np.linalg.norm(Zc[i][grp].mean(axis=0) - mean) / np.linalg.norm(mean)
+        mean = E.x[i, ref % P]
+        off = np.linalg.norm(Zc[i][roots].mean(axis=0) - mean) / np.linalg.norm(mean)
         if (Dz > np.fmax(sep[i][grp][:, None], sep[i][grp][None, :])).all() and off <= 1e-3 * Dz.min():
             got[i, grp % P] = True
     if not got.any():
