@@ -673,18 +673,25 @@ def _resolve_clusters(h, x, E, wrong, ends, opts, quality, symmetry):
     groups, tol = h.groups, opts.duplicate_tol
     # members: (path, imaged) -> index p or P + p.  One cycle's means agree to their accuracy in
     # one frame; a mean and an image's differ at second order in the cluster's size (each is a
-    # mean in the fixed chart, which the symmetry does not preserve): sqrt(duplicate_tol) there
+    # mean in the fixed chart, which the symmetry does not preserve): there below sqrt(duplicate_tol)
+    # and within 10x of the image's nearest mean in the other frame (not another cycle's partner)
     M, W, C, acc = E.x, E.winding, cand, np.fmax(tol, 64 * E.accuracy)
     if symmetry is not None:
         M, W, C, acc = (np.concatenate([a, b], axis=1) for a, b in ((M, symmetry(M)), (W, W), (C, C), (acc, acc)))
     clusters = []                                    # (instance, member indices) of the whole ones
     for i in np.nonzero(cand.any(axis=1))[0]:
-        todo = np.nonzero(C[i])[0]
+        every = np.nonzero(C[i])[0]
+        Dm = projective_distance(M[i][every][:, None, :], M[i][every][None, :, :], groups)
+        cross = (every[:, None] >= P) != (every[None, :] >= P)
+        nearest = np.where(cross, Dm, np.inf).min(axis=0)              # per member, in the other frame
+        same = np.where(cross, (Dm < np.sqrt(tol)) & (Dm <= 10 * nearest[None, :]),
+                        Dm < np.fmax(acc[i][every][:, None], acc[i][every][None, :]))
+        same &= W[i][every][:, None] == W[i][every][None, :]
+        todo = np.arange(len(every))
         while len(todo):
-            m, c = todo[0], int(W[i, todo[0]])
-            lim = np.where((todo >= P) == (m >= P), np.fmax(acc[i, m], acc[i][todo]), np.sqrt(tol))
-            near = (projective_distance(M[i][m][None, :], M[i][todo], groups) < lim) & (W[i][todo] == c)
-            grp, todo = todo[near], todo[~near]
+            c = int(W[i, every[todo[0]]])
+            near = same[todo[0], todo]
+            grp, todo = every[todo[near]], todo[~near]
             if len(grp) == c and len(set((grp % P).tolist())) == c:
                 clusters.append((i, grp))
     if not clusters:
