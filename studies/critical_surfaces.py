@@ -34,7 +34,10 @@ generic scenes (``relori.synthetic_scene``):
     condition number at the root nearest the truth, the distance from that
     root to the nearest other one (near-coincident roots), whether the truth
     is found, and the number of distinct real solutions modulo 4 (IJCV
-    section 9.3: "not a multiple of four" on a critical surface).
+    section 9.3: "not a multiple of four" on a critical surface); off the surface
+    also the wall time per instance against the 0.1 s of issue 12 and the answer
+    against an mpmath polish of it (``digits=30``): every endpoint a root, the
+    non-singular ones to their accuracy, and how many distinct roots they are.
 
 Usage::
 
@@ -53,6 +56,7 @@ import numpy as np
 from relori import critical as cr
 from relori import quaternion as quat
 from relori import refine, solve_five_point, synthetic_scene
+from homotopy.jumps import projective_distance
 from relori.solutions import d_from_qb
 
 from ._common import (Progress, child_seed, fraction_cell, int_seed, machine_description,
@@ -84,7 +88,11 @@ WRONG = 1e-3                                # rad: refine ended away from the tr
 FIGURE_OFFSETS = (0.0, 1e-5, 1e-3)
 RATIOS = (0.5, 0.7, 0.8, 0.9, 0.95, 0.99, 1.0, 1.01, 1.05, 1.1, 1.25, 1.5)
 VALLEY_HEIGHT = 2.5
-OFFSETS5 = (0.0, 1e-6, 1e-4, 1e-2)
+# (1e-8 last: the solver seeds of the other δ, keyed by the index, stay those of earlier reports)
+OFFSETS5 = (0.0, 1e-6, 1e-4, 1e-2, 1e-8)
+REF_DIGITS = 30                             # mpmath polish of the near-surface answers (the reference)
+SAME_POLISHED = 1e-15                       # polished roots closer than this are one (half the digits)
+NEAR_TIME = 0.1                             # s per instance near and on the surface (issue 12)
 START_ANGLE = 0.05                          # rad, start of the iterations in part (b)
 SINGULAR_FIT = 1e24                         # fit condition: s_min / s_max below 1e-12
 NULL_REL = 1e-12                            # singular values below this (relative) count as zero
@@ -224,6 +232,7 @@ def five_task(seed, k, o, off, i):
     qt = s.q
     dt_ = d_from_qb(s.q, s.b / np.linalg.norm(s.b))
     out = dict(kind=kind, offset=off, i=i, seed=solve_seed, time=dt, status=res.status,
+               **(_reference(s.rays, solve_seed, res) if off else {}),
                message=res.message, n_finite=res.n_finite, n_singular=res.n_singular,
                n_real=res.n_real, n_positive=res.n_positive, n_failed=res.n_failed,
                n_at_infinity=res.n_at_infinity, first_pass=res.first_pass_distinct)
@@ -257,6 +266,35 @@ def five_task(seed, k, o, off, i):
                distinct_real=len(reps), distinct_near_real=len(reps2),
                lost=bool(dist[j] >= SAME_ROOT))
     return out
+
+
+_GROUPS = [(0, 1, 2, 3), (4, 5, 6, 7)]
+
+
+def _reference(rays, solve_seed, res):
+    """The answer ``res`` against an mpmath polish of it (``digits=REF_DIGITS``, the same solve).
+
+    Off the surface every root is simple.  A non-singular endpoint is right when the polish
+    converges from it (quadratically: a simple root nearby) and it lies within ``64 eps cond``
+    of its polished root (the attainable accuracy of a double-precision Newton fixed point);
+    ``nonsingular_right``: all of them are, and the answer is the same as ``res``'s.  A singular
+    endpoint is flagged; ``singular_roots`` counts those from which the polish converges (a
+    near-singular root, not the mean of a cluster of them).  ``distinct`` counts the distinct
+    polished roots (20: the answer is the whole solution set; fewer: a flagged cluster's mean
+    returned in copies)."""
+    ref = solve_five_point(rays, seed=solve_seed, digits=REF_DIGITS)
+    same = ref.n_finite == res.n_finite and bool(np.array_equal(ref.is_singular, res.is_singular))
+    if ref.n_finite == 0 or not same:
+        return dict(nonsingular_right=False, singular_roots=0, distinct=0)
+    P = ref.polished
+    Z = np.concatenate([res.q, res.d], axis=1)
+    ns = ~res.is_singular
+    d = projective_distance(Z, P.x_complex, _GROUPS)
+    ok = P.converged[ns] & (d[ns] <= 64 * np.finfo(float).eps * np.maximum(1.0, res.condition[ns]))
+    X = P.x_complex[P.converged]
+    D = projective_distance(X[:, None, :], X[None, :, :], _GROUPS)
+    distinct = int(sum(not (D[a, :a] < SAME_POLISHED).any() for a in range(len(X))))
+    return dict(nonsingular_right=bool(ok.all()), singular_roots=int(P.converged[~ns].sum()), distinct=distinct)
 
 
 def multiplicity_task(seed, k, i):
@@ -536,7 +574,7 @@ def _report(args, argv, S, V, F, M, offs5, machine, elapsed, library_notes):
             rows.append(("(c) control, δ ≥ 0.01: distinct real solutions ≡ 0 (mod 4)",
                          "a multiple of four (IJCV §9.3)", c[0], c[1],
                          "confirmed" if k0 == len(ctrl) else "not confirmed"))
-    for off in [o for o in offs5 if o > 0]:
+    for off in sorted(o for o in offs5 if o > 0):
         near = [r for (k, o), rs in F.items() if o == off for r in rs]
         if not near:
             continue
@@ -549,6 +587,7 @@ def _report(args, argv, S, V, F, M, offs5, machine, elapsed, library_notes):
                      "the truth is still an exact, isolated root", c[0], c[1],
                      f"{'met' if kf == len(near) else 'not met'}; status degenerate {kd}/{len(near)}; "
                      f"median condition at the truth {cm:.1e}, nearest other root {sm:.1e} away"))
+    rows += _near_rows(F)
     gen5 = F.get(("generic", None), [])
     if gen5:
         kd = sum(r["status"] == "ok" for r in gen5)
@@ -613,7 +652,7 @@ def _report(args, argv, S, V, F, M, offs5, machine, elapsed, library_notes):
 
     frows = []
     for k in KINDS:
-        offs = [None] if k == "generic" else list(offs5)
+        offs = [None] if k == "generic" else sorted(offs5)
         for o in offs:
             rs = F.get((k, o), [])
             if not rs:
@@ -627,13 +666,19 @@ def _report(args, argv, S, V, F, M, offs5, machine, elapsed, library_notes):
                           f"{_med([r['n_singular'] for r in rs]):.0f}",
                           f"{sum(r['n_failed'] for r in rs)}",
                           ", ".join(f"{r['distinct_real']}/{r['distinct_near_real']}" for r in rs),
-                          f"{_med([r['time'] for r in rs]):.2f} s"))
+                          _near_cell(rs, "nonsingular_right"),
+                          "—" if "singular_roots" not in rs[0] else
+                          f"{sum(r['singular_roots'] for r in rs)}/{sum(r['n_singular'] for r in rs)}",
+                          _near_cell(rs, "distinct", 20),
+                          f"{_med([r['time'] for r in rs]) * 1e3:.0f} ms", f"{max(r['time'] for r in rs) * 1e3:.0f} ms"))
     ftable = markdown_table(
         ["scene", "δ", "instances", "status", "truth found (real)", "nearest root singular",
          "condition at the truth (median)", "distance to the nearest other root (median)",
          "singular endpoints (median)", "failed paths (total)",
          "distinct real solutions: solver's test / near-real, copies merged",
-         "time per instance (median)"], frows)
+         f"non-singular endpoints right ({REF_DIGITS}-digit polish)", "singular endpoints that are roots (polished)",
+         "20 distinct roots (polished)",
+         "time per instance (median)", "time per instance (max)"], frows)
     msgs = Counter(r["message"] for rs in F.values() for r in rs if r["message"])
     mtable = markdown_table(["message", "instances"], [(m, c) for m, c in msgs.most_common(12)]) if msgs else "none"
 
@@ -687,6 +732,45 @@ def _report(args, argv, S, V, F, M, offs5, machine, elapsed, library_notes):
     return write_report(NAME, args.out, "Critical surfaces: the error, the normal matrix and the "
                         "five-point solver on and near them", argv, args, sections,
                         figure=not args.no_plot, machine=machine, elapsed=elapsed)
+
+
+def _near_cell(rs, key, want=True):
+    """``k/n`` instances whose reference check ``key`` (see :func:`_reference`) is ``want``; "—" on the surface."""
+    if not rs or key not in rs[0]:
+        return "—"
+    return f"{sum(r[key] == want for r in rs)}/{len(rs)}"
+
+
+def _near_rows(F):
+    """Results rows of the five-point instances near the surface (δ > 0, every form)."""
+    near = [r for (k, o), rs in F.items() if k != "generic" and o is not None and o > 0 for r in rs]
+    if not near:
+        return []
+    offs = sorted({r["offset"] for r in near})
+    times = np.array([r["time"] for r in near])
+    slow = int(np.sum(times > NEAR_TIME))
+    by = "; ".join(f"δ = {o:g}: median {np.median([r['time'] for r in near if r['offset'] == o]) * 1e3:.0f} ms, "
+                   f"max {max(r['time'] for r in near if r['offset'] == o) * 1e3:.0f} ms" for o in offs)
+    kr = sum(r["nonsingular_right"] for r in near)
+    n_sing, n_root = sum(r["n_singular"] for r in near), sum(r["singular_roots"] for r in near)
+    kd = sum(r["distinct"] == 20 for r in near)
+    st = Counter(r["status"] for r in near)
+    c1, c2 = fraction_cell(kr, len(near)), fraction_cell(kd, len(near))
+    return [
+        (f"(c) near the surface (δ = {', '.join(f'{o:g}' for o in offs)}, every form): wall time per instance",
+         f"<= {NEAR_TIME:g} s, flagged as on the surface, the roots returned (issue 12)",
+         f"median {np.median(times) * 1e3:.0f} ms, max {times.max() * 1e3:.0f} ms; {slow} of {len(near)} over "
+         f"{NEAR_TIME:g} s ({by})", "—", "met" if slow == 0 else f"not met ({slow} over {NEAR_TIME:g} s)"),
+        (f"(c) near the surface: every non-singular endpoint a root to its accuracy (an mpmath polish to "
+         f"{REF_DIGITS} digits converges from it, within 64 eps cond), 20 finite endpoints",
+         "the roots right: non-singular ones to their accuracy, near-singular ones flagged (status "
+         + ", ".join(f"{a} {b}" for a, b in sorted(st.items())) + ")",
+         f"{c1[0]}; singular endpoints from which the polish converges (a root, not a cluster's mean): "
+         f"{n_root} of {n_sing}", c1[1], "met" if kr == len(near) else f"not met ({len(near) - kr})"),
+        ("(c) near the surface: the polished endpoints are 20 distinct roots (the whole solution set)",
+         "every root, each once; fewer: the mean of a flagged cluster returned in copies", c2[0], c2[1],
+         "met" if kd == len(near) else f"partly ({len(near) - kd} with copies of a flagged cluster's mean)"),
+    ]
 
 
 def _library_notes(S, F):
@@ -808,7 +892,7 @@ def _plot(args, scenes, S, V, F, offs5):
     a3.set_title("U-shaped valley (critical at 1)")
     a3.legend(fontsize=7)
     for k in FORMS:
-        offs = [o for o in offs5 if o > 0 and (k, o) in F]
+        offs = sorted(o for o in offs5 if o > 0 and (k, o) in F)
         if not offs:
             continue
         a4.loglog(offs, [_med([r["cond"] for r in F[(k, o)] if r["found"]]) for o in offs], "o-",
