@@ -31,7 +31,7 @@ estimator on ray pairs with angular noise levels.  The pipeline:
 4. **Budget.**  Rounds stop when ``k >= log(1 - c) / log(1 - eps^5)``
    subsets were drawn, ``eps`` the inlier ratio of the best hypothesis so far
    and ``c`` the confidence, or at ``max_iterations`` (default: the number that
-   reaches ``c`` at ``eps = 0.3``).  When the cap stops the run first, the
+   reaches ``c`` at ``eps = 0.2``, 80 % outliers).  When the cap stops the run first, the
    result says so (``success=False``, status 1); the pose is still returned.
 5. **Final refinement** on the inliers (Gauss-Newton, inliers re-classified
    at the refined pose, up to three times; a pair whose right ray lies
@@ -155,14 +155,19 @@ def required_iterations(inlier_ratio: float, confidence: float, sample_size: int
 
 
 def default_max_iterations(confidence: float) -> int:
-    """The default cap: the subsets that reach ``confidence`` at 30 % inliers.
+    """The default cap: the subsets that reach ``confidence`` at 20 % inliers (80 % outliers).
+
+    The adaptive rule stops the search earlier whenever the best hypothesis
+    has more inliers; the cap binds only below 20 % inliers, and then the
+    result says that the confidence was not reached (status 1).  Without any
+    five inliers the search runs to the cap.
 
     Examples
     --------
     >>> default_max_iterations(0.9999), default_max_iterations(0.99)
-    (3786, 1893)
+    (28778, 14389)
     """
-    return required_iterations(0.3, confidence)
+    return required_iterations(0.2, confidence)
 
 
 # --------------------------------------------------------------------------- geometry
@@ -783,7 +788,8 @@ def robust_orientation(rays_left, rays_right, *, sigma=None, sigma_right=None,
         Stop when an all-inlier subset has been drawn with this probability.
     max_iterations : int, optional
         Cap on the subsets drawn; default :func:`default_max_iterations`
-        (``confidence`` reached at 30 % inliers: 3,786 for 0.9999).
+        (``confidence`` reached at 20 % inliers: 28,778 for 0.9999; the
+        confidence rule stops earlier when there are more inliers).
     quality : array_like (n,), optional
         Match scores (higher is better): PROSAC sampling, best pairs first.
     seed : None, int, SeedSequence or Generator

@@ -28,11 +28,11 @@ outliers) measures the design choices on the same scenes: the round size
 
 The budget at 80 % outliers (``--budget-n`` scenes per size, n = 200 and 500,
 PoseLib in the same run): the default ``max_iterations`` reaches the
-confidence at 30 % inliers (3,786 subsets for 0.9999), short of the 28,778
-that 20 % inliers need; the section runs relori with that budget
-(``max_iterations=required_iterations(0.2, 0.9999)``) on the same scenes as
-the defaults, to show what the confidence rule costs there and whether the
-answer is then both honest and accurate.
+confidence at 20 % inliers (28,778 subsets for 0.9999; the confidence rule
+stops earlier when the best hypothesis has more inliers); the section runs
+relori also with the former default, 3,786 subsets (enough at 30 % inliers),
+on the same scenes, to show what the confidence rule costs there and that the
+shorter search says it stopped short (status 1).
 """
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ import numpy as np
 
 from relori import quaternion as quat
 from relori.rays import synthetic_scene
-from relori.robust import estimate_relative_pose, required_iterations
+from relori.robust import default_max_iterations, estimate_relative_pose, required_iterations
 from studies._common import (child_seed, int_seed, machine_description, make_parser, markdown_table,
                              new_figure, Progress, save_figure, write_report)
 
@@ -150,7 +150,7 @@ def main(argv=None) -> dict:
                    help="scenes per ablation setting (0: no ablation; default 10)")
     p.add_argument("--budget-n", type=int, default=0,
                    help="scenes per size for the 80 %% outliers budget section (default 0: none; "
-                        "each scene takes about 10 s at the rule's budget)")
+                        "each scene takes a few seconds)")
     args = p.parse_args(argv)
     t_start = time.perf_counter()
     machine = machine_description()
@@ -212,21 +212,23 @@ def main(argv=None) -> dict:
     return summary
 
 
-#: The subsets the confidence rule asks for at 20 % inliers (confidence 0.9999).
-BUDGET_80 = required_iterations(0.2, 0.9999)
+#: The default cap (confidence 0.9999 at 20 % inliers) and the former one (at 30 % inliers).
+BUDGET_80 = default_max_iterations(0.9999)
+BUDGET_30 = required_iterations(0.3, 0.9999)
 
 
 def _budget(args, avail):
-    """80 % outliers, n = 200 and 500: relori's defaults and the rule's budget, PoseLib."""
+    """80 % outliers, n = 200 and 500: relori's defaults and the former cap, PoseLib."""
     out = {}
     for n in (200, 500):
-        rows = {"relori (default budget)": [], f"relori (max_iterations={BUDGET_80})": [],
-                "poselib": []}
+        rows = {f"relori (default, max_iterations {BUDGET_80})": [],
+                f"relori (max_iterations={BUDGET_30}, the former default)": [], "poselib": []}
         for k in range(args.budget_n):
             s, p1, p2, _ = scene(n, 0.8, child_seed(args.seed, 88, n, k))
             seed = int_seed(child_seed(args.seed, 89, n, k))
-            for label, kw in (("relori (default budget)", {}),
-                              (f"relori (max_iterations={BUDGET_80})", {"max_iterations": BUDGET_80})):
+            for label, kw in ((f"relori (default, max_iterations {BUDGET_80})", {}),
+                              (f"relori (max_iterations={BUDGET_30}, the former default)",
+                               {"max_iterations": BUDGET_30})):
                 R, t, dt, res = run_relori(p1, p2, s.K, seed, **kw)
                 rows[label].append(errors(R, t, s) + (dt, res.success, res.status))
             if "poselib" in avail:
@@ -354,8 +356,9 @@ def _report(args, argv, machine, sizes, ratios, methods, cells, pairs, flags, ab
         sections.append(
             f"## 80 % outliers: the budget the confidence rule asks for ({args.budget_n} scenes per "
             f"size, the same for every row)\n\nAt 20 % inliers confidence 0.9999 needs "
-            f"{BUDGET_80:,} subsets; the default cap ({required_iterations(0.3, 0.9999):,}, "
-            "enough at 30 % inliers) stops short and says so (status 1).\n\n"
+            f"{BUDGET_80:,} subsets, the default cap (the confidence rule stops earlier when "
+            f"there are more inliers); the former cap ({BUDGET_30:,}, enough at 30 % inliers) "
+            "stops short and says so (status 1).\n\n"
             + markdown_table(["n", "method", "median rot (deg)", "median t (deg)", "gross",
                               "median time (ms)", "success / gross among them"], bt))
     fig = not args.no_plot

@@ -248,7 +248,7 @@ def test_mixture_refinement_weighs_down_matches_near_the_constraint():
 def test_budget_rule():
     c = 0.9999
     k = default_max_iterations(c)
-    assert 1 - (1 - 0.3 ** 5) ** k >= c > 1 - (1 - 0.3 ** 5) ** (k - 1)
+    assert 1 - (1 - 0.2 ** 5) ** k >= c > 1 - (1 - 0.2 ** 5) ** (k - 1)
     assert required_iterations(1.0, c) == 1
 
 
