@@ -412,3 +412,15 @@ def test_noisy_critical_hyperboloid_no_false_success(scene_seed):
         else:
             assert ROBUST_STATUS[4] in r.message
             assert "critical" in r.message or "standard deviations" in r.message
+
+
+def test_default_cap_reaches_the_confidence_below_30_percent_inliers():
+    # 25 inliers in 100 pairs: the former default cap (3,786 subsets, 30 % inliers) stopped short
+    # with status 1; the default (20 % inliers) lets the confidence rule stop the search
+    s, p1, p2, inlier = _with_outliers(100, 0.75, 3)
+    r = estimate_relative_pose(p1, p2, s.K, seed=0)
+    assert r.max_iterations == default_max_iterations(0.9999) == required_iterations(0.2, 0.9999)
+    assert r.success and r.status == 0 and r.confidence_reached
+    assert required_iterations(0.3, 0.9999) < r.required_iterations <= r.n_iterations < r.max_iterations
+    assert r.inliers[inlier].sum() >= 23
+    assert _angle_deg(r.R, s.R) < 2.0
