@@ -32,11 +32,12 @@ Contents
     The flattest direction of the linearised problem at a solution (the
     smallest singular vector of the Jacobian of the triple products) and its
     critical surface, with the condition number of the normal matrix.
-:func:`critical_scene`, :func:`valley_scene`
+:func:`critical_scene`, :func:`valley_scene`, :func:`plane_pair_scene`
     Synthetic scenes (:class:`CriticalScene`, a :class:`~relori.rays.Scene`
     with the surface attached) whose points lie on, or at a chosen relative
     distance from, a critical surface of each form, in front of both cameras;
-    and the U-shaped valley of IJCV section 12.
+    the U-shaped valley of IJCV section 12; and points on two planes through
+    a common line (the critical pair of (107)-(110), or a random pair).
 
 Conventions
 -----------
@@ -97,6 +98,7 @@ __all__ = [
     "fit_critical_surface",
     "critical_scene",
     "valley_scene",
+    "plane_pair_scene",
 ]
 
 #: Every form :func:`classify_critical` can return, generic first.
@@ -825,13 +827,15 @@ class CriticalScene(Scene):
     surface : CriticalSurface
         The critical surface (``b`` equal to the scene's baseline).
     kind : str
-        ``"critical"`` (:func:`critical_scene`) or ``"valley"``
-        (:func:`valley_scene`).
+        ``"critical"`` (:func:`critical_scene`), ``"valley"``
+        (:func:`valley_scene`) or ``"plane_pair"`` (:func:`plane_pair_scene`).
     offset : float
-        The requested relative distance from the surface.
+        The requested relative distance from the surface (``"plane_pair"``:
+        the largest ``|offsets|``).
     offsets : ndarray, shape (n,)
         Signed relative displacement of each point along the surface normal
-        (``+offset`` or ``-offset``, random signs); zero for points on it.
+        (``+offset`` or ``-offset``, random signs); zero for points on it
+        (``"plane_pair"``: the first-order relative distances).
     parameters : dict
         The generator's geometric settings (form, rig, valley width and
         height ...), for the record.
@@ -917,6 +921,34 @@ def _baseline_direction(baseline, gen) -> np.ndarray:
     if nu == 0:
         raise ValueError("baseline must be a non-zero 3-vector")
     return u / nu
+
+
+def _rig(baseline, B, z_lo, z_hi, max_tilt, max_roll, gen):
+    """``(q, R, b)`` of the rig of :func:`relori.rays.synthetic_scene` with the baseline direction given."""
+    u = _baseline_direction(baseline, gen)
+    c_r = B * u
+    target = np.array([0.0, 0.0, 0.5 * (z_lo + z_hi)])
+    axis_l = target - c_r
+    if np.linalg.norm(axis_l) == 0:
+        raise ValueError("baseline puts the right centre at the aim point; shorten baseline_length")
+    axis_l /= np.linalg.norm(axis_l)
+    tilt_dir = np.cross(axis_l, gen.standard_normal(3))
+    axis_l = quat.rotate(quat.from_axis_angle(tilt_dir, gen.uniform(0.0, max_tilt)), axis_l)
+    q0 = _rotation_taking(axis_l, np.array([0.0, 0.0, 1.0]))
+    q = quat.multiply(quat.from_axis_angle([0.0, 0.0, 1.0], gen.uniform(-max_roll, max_roll)), q0)
+    q = quat.canonical(quat.normalize(q))
+    R = quat.to_matrix(q)
+    return q, R, R @ c_r
+
+
+def _anchor(R, b, Kinv, width, height, z_lo, z_hi, gen):
+    """Mid-depth point (right frame) on the ray of a uniform pixel of the central half of the
+    left image, or None when it is within 2 degrees of the baseline line seen from the right centre."""
+    pc = np.array([gen.uniform(0.25, 0.75) * width, gen.uniform(0.25, 0.75) * height, 1.0])
+    P0 = R @ (0.5 * (z_lo + z_hi) * (Kinv @ pc)) - b
+    if np.linalg.norm(np.cross(P0, b)) < np.sin(np.deg2rad(2.0)) * np.linalg.norm(P0) * np.linalg.norm(b):
+        return None
+    return P0
 
 
 def _surface_through(form, b, P0, gen):
@@ -1153,30 +1185,15 @@ def critical_scene(
     gen = quat.as_generator(rng)
 
     # 1. the rig (as synthetic_scene)
-    u = _baseline_direction(baseline, gen)
-    c_r = B * u
-    target = np.array([0.0, 0.0, 0.5 * (z_lo + z_hi)])
-    axis_l = target - c_r
-    if np.linalg.norm(axis_l) == 0:
-        raise ValueError("baseline puts the right centre at the aim point; shorten baseline_length")
-    axis_l /= np.linalg.norm(axis_l)
-    tilt_dir = np.cross(axis_l, gen.standard_normal(3))
-    axis_l = quat.rotate(quat.from_axis_angle(tilt_dir, gen.uniform(0.0, max_tilt)), axis_l)
-    q0 = _rotation_taking(axis_l, np.array([0.0, 0.0, 1.0]))
-    q = quat.multiply(quat.from_axis_angle([0.0, 0.0, 1.0], gen.uniform(-max_roll, max_roll)), q0)
-    q = quat.canonical(quat.normalize(q))
-    R = quat.to_matrix(q)
-    b = R @ c_r
+    q, R, b = _rig(baseline, B, z_lo, z_hi, max_tilt, max_roll, gen)
 
     Kinv = np.linalg.inv(K)
     batch = max(4 * n, 512)
     for _ in range(max_surfaces):
         # 2. a surface of this form through an anchor point: mid-depth on the ray of a
         # random pixel of the central half of the left image (kept off the baseline line)
-        pc = np.array([gen.uniform(0.25, 0.75) * width, gen.uniform(0.25, 0.75) * height, 1.0])
-        A_l = 0.5 * (z_lo + z_hi) * (Kinv @ pc)
-        P0 = R @ A_l - b
-        if np.linalg.norm(np.cross(P0, b)) < np.sin(np.deg2rad(2.0)) * np.linalg.norm(P0) * B:
+        P0 = _anchor(R, b, Kinv, width, height, z_lo, z_hi, gen)
+        if P0 is None:
             continue
         surface = _surface_through(form, b, P0, gen)
         if surface is None:
@@ -1373,3 +1390,209 @@ def valley_scene(
     params = dict(height=H, width=W, rim_depth=c, focal_px=float(focal_px),
                   image_size=(wpx, hpx), baseline_length=B, max_tilt=max_tilt)
     return _finish("valley", surface, P_r, signs, offset, q, b, K, noise_px, gen, seed, params)
+
+
+def plane_pair_scene(
+    n: int,
+    *,
+    rng=None,
+    critical: bool = True,
+    fraction: float = 0.5,
+    noise_px: float = 0.0,
+    focal_px: float = 800.0,
+    image_size=(640, 480),
+    depth_range=(4.0, 8.0),
+    baseline_length: float = 1.0,
+    baseline=None,
+    min_angle: float = np.deg2rad(30.0),
+    max_roll: float = np.pi,
+    max_tilt: float = np.deg2rad(5.0),
+    max_batches: int = 200,
+) -> CriticalScene:
+    """Random two-camera scene whose points lie on two planes through a common line.
+
+    Construction (all draws from ``rng``):
+
+    1. The rig and the anchor point ``P0`` of :func:`critical_scene`.
+    2. Two planes through ``P0``:
+
+       * ``critical=True``: the degenerate critical surface of IJCV
+         (107)-(110), the plane through ``P0`` perpendicular to the baseline
+         and the plane through both projection centres and ``P0`` (``δω`` along
+         ``b x P0``, ``δb`` along ``b x δω``, :func:`classify_critical` gives
+         ``"intersecting_planes"``): the points lie on a critical surface.
+       * ``critical=False``: a uniform direction of the common line through
+         ``P0``, and the two planes through it at a uniform angle in
+         ``[min_angle, pi - min_angle]`` and a uniform orientation about it: the
+         generic union of two planes, a degenerate quadric that in general
+         misses the projection centres and so is not critical (the planes'
+         homographies determine the pose).  ``surface`` is then the critical
+         surface of the flattest direction at the true pose
+         (:func:`fit_critical_surface` on the noise-free rays), and ``offsets``
+         the points' relative distances from it.
+
+    3. Points: ``round(fraction * n)`` on the second plane and the rest on the
+       first.  A plane not through the right centre: the ray of a uniform
+       pixel of the right image meets it once.  The plane through both
+       centres (``critical=True``): a uniform direction in it from the right
+       centre and a uniform left-camera depth in ``depth_range``.  Kept if in
+       front of and inside both images at a left-camera depth within
+       ``depth_range``.
+    4. Pixel noise of standard deviation ``noise_px`` as in
+       :func:`relori.rays.synthetic_scene`.
+
+    Parameters
+    ----------
+    n : int
+        Number of points (>= 5).
+    rng : None, int, SeedSequence or numpy.random.Generator
+        Source of randomness; same seed, same scene.
+    critical : bool, default True
+        The critical pair of planes, or a random pair (see above).
+    fraction : float, default 0.5
+        Share of the points on the second plane, in ``[0, 1]``.
+    noise_px : float, default 0.0
+        Pixel noise standard deviation (>= 0).
+    focal_px, image_size, depth_range, baseline_length, max_roll, max_tilt
+        As in :func:`critical_scene`.
+    baseline : {"lateral", "forward", "random"} or array_like (3,), optional
+        As in :func:`critical_scene`; default ``"forward"`` when ``critical``
+        (the plane perpendicular to the baseline is then a frontal wall, and
+        the plane through both centres is seen edge-on: its points lie on one
+        line through the epipole in each image), ``"random"`` otherwise.
+    min_angle : float, default 30 degrees
+        Smallest angle between the planes when ``critical=False`` (radians,
+        in ``(0, pi/2]``).
+    max_batches : int, default 200
+        Rejection-sampling batches per plane before giving up.
+
+    Returns
+    -------
+    CriticalScene
+        ``kind`` is ``"plane_pair"``; ``parameters`` holds the planes' unit
+        normals and offsets (``normal . P = offset``, right frame) and which
+        plane each point is on (``plane``: 0 or 1).
+
+    Raises
+    ------
+    ValueError
+        Naming the argument for invalid input, or if too few points of a
+        plane are visible in both images.
+
+    Notes
+    -----
+    Conventions: as :func:`critical_scene` (right frame, IJCV (68)).  With
+    ``critical=True`` and no noise the Jacobian of the coplanarity errors at
+    the true pose is singular (the fourth-order flatness of IJCV section 12);
+    with noise the least-squares pose sits in a flat, bent valley and its
+    covariance understates the uncertainty (``tests/relori/test_near_critical.py``).
+
+    References
+    ----------
+    IJCV (68), (75), section 12, Appendix C (107)-(110).
+
+    Examples
+    --------
+    >>> s = plane_pair_scene(40, rng=1)
+    >>> s.surface.form, s.n, bool(np.max(np.abs(s.relative_distance)) < 1e-9)
+    ('intersecting_planes', 40, True)
+    >>> g = plane_pair_scene(40, rng=1, critical=False)
+    >>> bool(np.median(np.abs(g.relative_distance)) > 1e-3)
+    True
+    """
+    if not isinstance(n, numbers.Integral) or isinstance(n, bool) or n < 5:
+        raise ValueError(f"n must be an int >= 5, got {n!r}")
+    n = int(n)
+    if not isinstance(critical, (bool, np.bool_)):
+        raise ValueError(f"critical must be True or False, got {critical!r}")
+    fraction = _nonneg(fraction, "fraction")
+    if fraction > 1:
+        raise ValueError(f"fraction must be in [0, 1], got {fraction!r}")
+    noise_px = _nonneg(noise_px, "noise_px")
+    K = camera_matrix(focal_px, image_size)
+    width, height = float(image_size[0]), float(image_size[1])
+    z_lo, z_hi = _check_depth_range(depth_range)
+    B = _positive(baseline_length, "baseline_length")
+    min_angle = _positive(min_angle, "min_angle")
+    if min_angle > np.pi / 2:
+        raise ValueError(f"min_angle must be in (0, pi/2], got {min_angle!r}")
+    max_roll = _nonneg(max_roll, "max_roll")
+    max_tilt = _nonneg(max_tilt, "max_tilt")
+    if not isinstance(max_batches, numbers.Integral) or isinstance(max_batches, bool) or max_batches < 1:
+        raise ValueError(f"max_batches must be an int >= 1, got {max_batches!r}")
+    if baseline is None:
+        baseline = "forward" if critical else "random"
+    seed = _seed_of(rng)
+    gen = quat.as_generator(rng)
+
+    q, R, b = _rig(baseline, B, z_lo, z_hi, max_tilt, max_roll, gen)
+    Kinv = np.linalg.inv(K)
+    for _ in range(max_batches):
+        P0 = _anchor(R, b, Kinv, width, height, z_lo, z_hi, gen)
+        if P0 is not None:
+            break
+    else:
+        raise ValueError("no anchor point off the baseline line; try another baseline direction")
+    bh = b / B
+    if critical:
+        dw = np.cross(bh, P0)
+        dw /= np.linalg.norm(dw)
+        e = np.cross(bh, dw)
+        db = -(P0 @ bh + B) * e
+        scale = np.hypot(1.0, np.linalg.norm(db) / B)
+        surface = CriticalSurface(b, dw / scale, db / scale)
+        normals = np.array([bh, dw])                 # the second plane passes through R = 0
+    else:
+        d = gen.standard_normal(3)
+        d /= np.linalg.norm(d)
+        a, c = _perp_basis(d)
+        th = gen.uniform(0.0, np.pi)
+        phi = gen.uniform(min_angle, np.pi - min_angle)
+        normals = np.array([np.cos(th) * a + np.sin(th) * c,
+                            np.cos(th + phi) * a + np.sin(th + phi) * c])
+    offsets = normals @ P0
+    counts = (n - int(round(fraction * n)), int(round(fraction * n)))
+    batch = max(4 * n, 512)
+    ez = R[:, 2]                                      # the left optical axis, right frame
+    kept = []
+    for k, (nk, ok_n) in enumerate(zip(normals, counts)):
+        got, m = [], 0
+        for _b in range(max_batches):
+            if m >= ok_n:
+                break
+            if critical and k == 1:                   # in the plane through both centres
+                al = gen.uniform(0.0, 2 * np.pi, batch)
+                u2 = np.cross(dw, bh)
+                dirs = np.cos(al)[:, None] * bh + np.sin(al)[:, None] * u2
+                zl = gen.uniform(z_lo, z_hi, batch)
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    lam = (zl - ez @ b) / (dirs @ ez)
+            else:
+                pix = np.column_stack([gen.uniform(0.0, width, batch), gen.uniform(0.0, height, batch)])
+                dirs = np.column_stack([pix, np.ones(batch)]) @ Kinv.T
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    lam = offsets[k] / (dirs @ nk)
+            P = np.where(np.isfinite(lam) & (lam > 0), lam, np.nan)[:, None] * dirs
+            ok = _visible(P, R, b, K, width, height, z_lo, z_hi)
+            got.append(P[ok])
+            m += int(np.count_nonzero(ok))
+        if m < ok_n:
+            raise ValueError(
+                f"could only place {m} of {ok_n} points on plane {k} in both images after "
+                f"{max_batches} batches; try another baseline direction or depth_range")
+        kept.append(np.concatenate(got)[:ok_n])
+    P_r = np.concatenate(kept)
+    plane = np.repeat([0, 1], counts)
+    if critical:
+        signs, offset = np.zeros(n), 0.0
+    else:
+        surface = fit_critical_surface(RayPairs((P_r + b) @ R, P_r), q, b).surface
+        rel = surface.distance(P_r) / np.linalg.norm(P_r, axis=1)
+        offset = float(np.max(np.abs(rel)))
+        signs = rel / offset if offset > 0 else np.zeros(n)
+    params = dict(critical=bool(critical), fraction=fraction,
+                  baseline=baseline if isinstance(baseline, str) else "given", focal_px=float(focal_px),
+                  image_size=(width, height), depth_range=(z_lo, z_hi), baseline_length=B,
+                  anchor=P0.tolist(), normals=normals.tolist(), offsets=offsets.tolist(),
+                  plane=plane.tolist())
+    return _finish("plane_pair", surface, P_r, signs, offset, q, b, K, noise_px, gen, seed, params)

@@ -156,9 +156,10 @@ ESTIMATE_WARNINGS = {
     "baseline_ill_determined": "the angular standard deviation of the baseline direction "
                                "exceeds 10 degrees",
     "near_critical": "condition number >= 1/sqrt(eps), or the relative curvature along the "
-                     "flattest direction fails the Bates-Watts test: the scene is near a critical "
-                     "surface (numerically or at the noise level), the solution is weak and its "
-                     "covariance too small along that direction",
+                     "flattest direction fails the Bates-Watts test, or the likelihood region "
+                     "reaches far beyond the covariance's along the weakest directions: the scene "
+                     "is near a critical surface (numerically or at the noise level), the solution "
+                     "is weak and its covariance too small along that direction",
 }
 
 #: Methods of the leave-one-out check (``leave_one_out`` of :func:`relative_orientation`).
@@ -1459,6 +1460,11 @@ def _assess(rays, prob, best, search, used, n_distinct, level):
                          f"the flattest direction (critical surface a "
                          f"{crit.surface.form.replace('_', ' ')}), the covariance understates "
                          "the uncertainty there")
+    if status is None and "near_critical" not in warnings and n_used > 5:
+        reach = _profile_reach(rays, prob, best, used)
+        if reach is not None:
+            warnings.append("near_critical")
+            notes.append(reach)
     if status is None:
         alt = _second_interpretation(best, search, n_used, prob.sigma_given)
         if alt is not None:
@@ -1562,6 +1568,47 @@ def _relative_curvature(rays, best, crit, used, h=1e-3):
     d2 = np.linalg.norm(e[2] - 2 * e[1] + e[0]) / (h * h)
     with np.errstate(all="ignore"):
         return float(np.sqrt(s2) * d2 / (d1 * d1))
+
+
+def _profile_reach(rays, prob, best, used, level=0.95):
+    """The sentence for a likelihood region that reaches far beyond the covariance's, or None.
+
+    The Sampson errors of :mod:`relori.robust` with the noise levels of the
+    problem (the IJCV (11) errors to first order), refined from ``best`` on
+    the used pairs (a few Gauss-Newton steps: the two minima differ at second
+    order), and :func:`relori.robust._profile_reach` there at the ``level``
+    likelihood region (``S p / (m - p) F``, or ``chi2(p)`` with ``sigma``
+    given when larger): a reach of ``relori.robust._REACH`` or more means the
+    region runs along a flat or bent valley out of the covariance's ellipsoid
+    -- near a critical surface, where the error grows as the fourth power
+    (IJCV section 12) and the relative curvature at the solution can be
+    small.
+    """
+    from relori import robust as rb  # noqa: PLC0415 (relori.robust imports this module)
+
+    n = rays.n
+    sl = np.broadcast_to(np.asarray(prob.sigma_l, dtype=float), (n,))[used]
+    sr = np.broadcast_to(np.asarray(prob.sigma_r, dtype=float), (n,))[used]
+    L, Rr, vl, vr = rays.left[used], rays.right[used], sl * sl, sr * sr
+    nb = float(np.linalg.norm(best.b))
+    if not (nb > 0 and np.all(np.isfinite(vl + vr)) and np.all(vl + vr > 0)):
+        return None
+    R, t, S, _ = rb._gauss_newton(quat.to_matrix(best.q), -np.asarray(best.b) / nb, L, Rr, vl, vr,
+                                  lambda z: np.ones_like(z), 5)
+    m = int(np.sum(used))
+    rise = _likelihood_rise(S, m, level)
+    if prob.sigma_given and best.status != 2:
+        rise = max(rise, _quantile("chi2", level, 5))
+    if not rise > 0:
+        return None
+    reach, (rot, trans), _ = rb._profile_reach(R, t, L, Rr, vl, vr, rise)
+    if not reach >= rb._REACH:
+        return None
+    return (f"near-critical: along the weakest directions the {100 * level:g} % likelihood region "
+            f"reaches {reach:.3g} times as far as the covariance says (poses {reach:.3g} times its "
+            f"radius away fit as well; within the region the rotation moves up to "
+            f"{np.degrees(rot):.3g} deg and the baseline up to {np.degrees(trans):.3g} deg): the "
+            "covariance understates the uncertainty")
 
 
 def _sample_stage(sample_size, n):

@@ -1186,8 +1186,14 @@ def _critical_checks(R, t, z, inl, std, cond, pool, L, Rr, vl, vr, prod, thresho
        divided by ``sqrt(S 5 F / (m - 5))`` (what a quadratic error gives per
        standard deviation), replaces the linear standard deviations in the
        ``max_std`` test.
+    3. Otherwise the profile of the error along the two weakest directions
+       out to and beyond the region's edge (:func:`_profile_check`): flat to
+       fourth order there (the critical intersecting planes, where the
+       relative curvature of step 2 stays small) or bent out of the
+       covariance's ellipsoid (a hyperboloid), the region reaches far beyond
+       what the standard deviations say.
 
-    Either gives status 4.  Returns ``(status, extra, R, t, z, inl, m, std, cond)``.
+    Each gives status 4.  Returns ``(status, extra, R, t, z, inl, m, std, cond)``.
     """
     starts = [(R1, t1) for _, R1, t1 in pool]
     note = ""
@@ -1244,7 +1250,61 @@ def _critical_checks(R, t, z, inl, std, cond, pool, L, Rr, vl, vr, prod, thresho
                  f"{np.degrees(np.sqrt(np.sum(std[:3] ** 2))):.3g} / "
                  f"{np.degrees(np.sqrt(np.sum(std[3:] ** 2))):.3g} deg; max_std {max_std}" + note)
         return 4, extra, R, t, z, inl, m, std, cond
-    return 0, note, R, t, z, inl, m, std, cond
+    return _profile_check(R, t, z, inl, std, cond, L, Rr, vl, vr, prod, threshold, known_scale, note)
+
+
+def _profile_check(R, t, z, inl, std, cond, L, Rr, vl, vr, prod, threshold, known_scale, note):
+    """Step 3 of :func:`_critical_checks`: the likelihood region's reach along the weakest directions.
+
+    :func:`_profile_reach` at the ``95 %`` region of :func:`_critical_checks`
+    (``rise`` as there).  A profile point below the pose by more than half a
+    unit of squared error is a lower minimum the search missed: refined
+    there (Gauss-Newton on the inliers), it replaces the pose and the
+    profile is taken again from it (once).  A reach of ``_REACH`` or more
+    -- poses ``_REACH`` times farther by the covariance's measure than the
+    region's edge fit as well -- gives status 4, and the standard deviations
+    are scaled up by the reach (at least), the rotation's and the
+    translation's to the region's extent in each.  ``_REACH = 2.5``: below
+    it the truth lay outside the covariance's 95 % ellipsoid in about 10 %
+    of the scenes of every kind tried (generic, two random planes, critical
+    planes and hyperboloids; 50 and 200 pairs, 0.5 and 1 px), above it in
+    77 % or more; it flags 1 in 120 generic scenes without outliers (50 and
+    200 pairs) and 4 in 100 with half of 50 pairs outliers.  Returns as
+    :func:`_critical_checks`.
+    """
+    for attempt in range(2):
+        m = int(inl.sum())
+        S = float(np.sum(z[inl] ** 2))
+        rise = _likelihood_rise(S, m)
+        if known_scale:
+            rise = max(rise, _quantile("chi2", 0.95, _SAMPLE))
+        reach, ext, (r_low, R1, t1) = _profile_reach(R, t, L[inl], Rr[inl], vl[inl], vr[inl], rise)
+        if r_low < -0.5 and attempt == 0:
+            R1, t1, S1, _ = _gauss_newton(R1, t1, L[inl], Rr[inl], vl[inl], vr[inl],
+                                          lambda zz: np.ones_like(zz), 10)
+            if S1 < S:
+                R, t = R1, t1
+                z = _sampson(_essential(R, t)[None], L, Rr, vl, vr, prod)[0]
+                inl = _inliers(R, t, L, Rr, z, threshold, threshold * np.sqrt(vl + vr))
+                std, cond = _precision(R, t, L[inl], Rr[inl], vl[inl], vr[inl])
+                note += (f" (a lower minimum along the weakest directions, of squared errors {S1:.4g} "
+                         f"against {S:.4g}, replaced the search's choice)")
+                continue
+        break
+    m = int(inl.sum())
+    if not reach >= _REACH:
+        return 0, note, R, t, z, inl, m, std, cond
+    lin = np.array([np.linalg.norm(std[:3]), np.linalg.norm(std[3:])])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scale = np.maximum(reach, np.nan_to_num(np.array(ext) / (math.sqrt(rise) * lin)))
+    wide = np.concatenate([std[:3] * scale[0], std[3:] * scale[1]])
+    extra = (f": near a critical configuration: along the weakest directions the 95 % likelihood "
+             f"region of the {m} inliers reaches {reach:.3g} times as far as the covariance says "
+             f"(poses {reach:.3g} times its radius away fit as well), so its standard deviations "
+             f"{np.degrees(lin[0]):.3g} deg (rotation) / {np.degrees(lin[1]):.3g} deg (translation "
+             f"direction) understate the uncertainty; scaled to the region: "
+             f"{np.degrees(lin[0] * scale[0]):.3g} / {np.degrees(lin[1] * scale[1]):.3g} deg" + note)
+    return 4, extra, R, t, z, inl, m, wide, cond
 
 
 def _result(R, t, inl, z, status, extra, v, t_start, timings):
@@ -1397,6 +1457,116 @@ def _flat_extent(R, t, L, Rr, vl, vr, direction, rise, u_max=1.0):
     return (ext * float(np.linalg.norm(v[3:])), ext * float(np.linalg.norm(v[:3]))), \
         list(zip(quat.to_matrix(qs), -bs))
 
+
+_REACH = 2.5           # near-critical when the likelihood region reaches this many times farther
+_REACH_MAX = 8.0       # profiles stop this many times _REACH linear radii out
+_INNER = 0.8           # and start this many linear radii out along the weakest direction
+
+
+def _left_jacobian(w):
+    """``J(w)`` with ``exp([w + d]_x) = exp([J(w) d]_x) exp([w]_x)`` to first order in ``d``."""
+    th = math.sqrt(float(w @ w))
+    K = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+    if th < 1e-6:
+        return np.eye(3) + 0.5 * K + K @ K / 6.0
+    return np.eye(3) + (1.0 - math.cos(th)) / th ** 2 * K + (th - math.sin(th)) / th ** 3 * (K @ K)
+
+
+def _profile_reach(R, t, L, Rr, vl, vr, rise):
+    """How far the likelihood region reaches, by the covariance's measure, along the weakest directions.
+
+    In the whitened coordinates ``x`` of the linearised problem at ``(R, t)``
+    (``p = V diag(1/s) x`` for the singular values ``s`` and right singular
+    vectors ``V`` of the Jacobian of the Sampson errors ``z`` in ``(omega,
+    tau)``, :func:`_sampson_jacobian`; ``R(p) = exp([omega]_x) R``, ``t(p) =
+    (t + B tau) / |..|``) the covariance says ``S(x) - S = |x|^2``: a pose's
+    Mahalanobis distance is ``|x|``.  The profile of ``S`` along a unit
+    ``e``, ``r(rho) = min_y S(rho e + y) - S`` over ``y`` orthogonal to ``e``
+    (Gauss-Newton, warm-started outwards: it follows a valley that bends away
+    from the straight line, or runs obliquely), is taken for ``e`` = plus and
+    minus the two weakest whitened directions, at ``rho = sqrt(rise)
+    2^(k/2)``, ``k = 1, 2, ...`` up to ``_REACH_MAX sqrt(rise)``, until ``r >
+    4 rise``.  The reach at a level ``c`` is the largest ``|x| / sqrt(c)``
+    over the profile points with ``r <= c``: about 1 for a quadratic ``S``.
+    At a critical surface the error grows as the fourth power along the
+    flattest direction (IJCV section 12), and the region reaches farther or
+    bends out of the thin ellipsoid.  Taken at ``c = rise`` and ``c = 4
+    rise`` (the quartic shows beyond the region's edge when the noise has
+    made a double well of it).  Returns ``(reach, (rot, trans), lowest)``:
+    the larger reach, the largest rotation and translation-direction angles
+    (rad) of the profile points within ``rise``, and ``(r, R', t')`` of the
+    lowest profile point (``r < 0``: a lower minimum nearby).
+    """
+    B0 = _tangent_basis(t)
+    z0, J = _sampson_jacobian(R, t, B0, L, Rr, vl, vr)
+    S0 = float(z0 @ z0)
+    _, s, Vt = np.linalg.svd(J, full_matrices=False)
+    if not s[-1] > 0:
+        return float("inf"), (float("inf"), float("inf")), (0.0, R, t)
+    W = Vt.T / s
+    M = np.zeros((5, 5))
+
+    def at(x):
+        p = W @ x
+        R1 = _rodrigues(p[:3]) @ R
+        u = t + B0 @ p[3:]
+        nu = math.sqrt(float(u @ u))
+        t1 = u / nu
+        B1 = _tangent_basis(t1)
+        z, J1 = _sampson_jacobian(R1, t1, B1, L, Rr, vl, vr)
+        M[:3, :3] = _left_jacobian(p[:3])
+        M[3:, 3:] = B1.T @ B0 / nu
+        return z, float(z @ z), J1 @ (M @ W), R1, t1
+
+    outer = _REACH * math.sqrt(rise) * 2.0 ** (np.arange(0, 2 * math.log2(_REACH_MAX) + 1) / 2)
+    reach, ext, lowest = 0.0, [0.0, 0.0], (0.0, R, t)
+    for j in (4, 3):
+        others = [i for i in range(5) if i != j]       # the complement of e = +-e_j
+        # along the weakest direction also inside the region, where a bent valley leaves the
+        # ellipsoid before the error reaches the region's edge
+        radii = np.concatenate([[_INNER * math.sqrt(rise)], outer]) if j == 4 else outer
+        for sign in (1.0, -1.0):
+            y, rho0 = np.zeros(4), radii[0]
+            for rho in radii:
+                x = np.zeros(5)
+                x[j], x[others] = sign * rho, y * (rho / rho0)     # the last point's offset,
+                rho0 = rho                                          # scaled out: closer to a valley
+                z, S1, Jx, R1, t1 = at(x)
+                for _ in range(6):        # Gauss-Newton in y, halving a step that does not lower S
+                    Jy = Jx[:, others]
+                    try:
+                        dy = -np.linalg.solve(Jy.T @ Jy, Jy.T @ z)
+                    except np.linalg.LinAlgError:
+                        break
+                    for _ in range(4):
+                        x2 = x.copy()
+                        x2[others] += dy
+                        z2, S2, J2, R2, t2 = at(x2)
+                        if S2 < S1:
+                            break
+                        dy = dy / 2
+                    if not S2 < S1:
+                        break
+                    gain = S1 - S2
+                    x, z, S1, Jx, R1, t1 = x2, z2, S2, J2, R2, t2
+                    if gain < 0.01 * rise:
+                        break
+                y = x[others]
+                r = S1 - S0
+                if r < lowest[0]:
+                    lowest = (r, R1, t1)
+                x2n = float(x @ x)
+                for c in (rise, 4 * rise):
+                    if r <= c:
+                        reach = max(reach, math.sqrt(x2n / c))
+                if r <= rise:
+                    p = W @ x
+                    ext = [max(ext[0], float(np.linalg.norm(p[:3]))),
+                           max(ext[1], float(np.linalg.norm(p[3:])))]
+                else:
+                    if r > 4 * rise:
+                        break
+    return max(reach, 1.0), tuple(ext), lowest
 
 def _second_interpretation(R, t, inl, starts, L, Rr, vl, vr, separation, n_alt=1):
     """The best other pose among the search's runners-up, refined, and its error on the inliers.
