@@ -1483,11 +1483,15 @@ def _profile_reach(R, t, L, Rr, vl, vr, rise):
     Mahalanobis distance is ``|x|``.  The profile of ``S`` along a unit
     ``e``, ``r(rho) = min_y S(rho e + y) - S`` over ``y`` orthogonal to ``e``
     (Gauss-Newton, warm-started outwards: it follows a valley that bends away
-    from the straight line, or runs obliquely), is taken for ``e`` = plus and
-    minus the two weakest whitened directions, at ``rho = sqrt(rise)
-    2^(k/2)``, ``k = 1, 2, ...`` up to ``_REACH_MAX sqrt(rise)``, until ``r >
-    4 rise``.  The reach at a level ``c`` is the largest ``|x| / sqrt(c)``
-    over the profile points with ``r <= c``: about 1 for a quadratic ``S``.
+    from the straight line, or runs obliquely; the profile trace of Bates &
+    Watts 1988, section 6.1), is taken for ``e`` = plus and minus the two
+    weakest whitened directions, at ``rho = _REACH sqrt(rise) 2^(k/2)``,
+    ``k = 0, 1, ...`` up to ``_REACH _REACH_MAX sqrt(rise)`` until ``r > 4
+    rise`` (and first at ``_INNER sqrt(rise)`` along the weakest direction,
+    where a bent valley leaves the ellipsoid inside the region).  The reach
+    at a level ``c`` is the largest ``|x| / sqrt(c)`` over the profile points
+    with ``r <= c``: at most about 1 for a quadratic ``S`` (then returned as
+    1); a reach of ``_REACH`` or more is seen on these radii.
     At a critical surface the error grows as the fourth power along the
     flattest direction (IJCV section 12), and the region reaches farther or
     bends out of the thin ellipsoid.  Taken at ``c = rise`` and ``c = 4
@@ -1534,9 +1538,12 @@ def _profile_reach(R, t, L, Rr, vl, vr, rise):
                 z, S1, Jx, R1, t1 = at(x)
                 for _ in range(6):        # Gauss-Newton in y, halving a step that does not lower S
                     Jy = Jx[:, others]
+                    g = Jy.T @ z
                     try:
-                        dy = -np.linalg.solve(Jy.T @ Jy, Jy.T @ z)
+                        dy = -np.linalg.solve(Jy.T @ Jy, g)
                     except np.linalg.LinAlgError:
+                        break
+                    if -float(g @ dy) < 0.01 * rise:     # the step would lower S by less: done
                         break
                     for _ in range(4):
                         x2 = x.copy()
@@ -1547,10 +1554,7 @@ def _profile_reach(R, t, L, Rr, vl, vr, rise):
                         dy = dy / 2
                     if not S2 < S1:
                         break
-                    gain = S1 - S2
                     x, z, S1, Jx, R1, t1 = x2, z2, S2, J2, R2, t2
-                    if gain < 0.01 * rise:
-                        break
                 y = x[others]
                 r = S1 - S0
                 if r < lowest[0]:
