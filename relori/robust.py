@@ -1264,12 +1264,13 @@ def _profile_check(R, t, z, inl, std, cond, L, Rr, vl, vr, prod, threshold, know
     -- poses ``_REACH`` times farther by the covariance's measure than the
     region's edge fit as well -- gives status 4, and the standard deviations
     are scaled up by the reach (at least), the rotation's and the
-    translation's to the region's extent in each.  ``_REACH = 2.5``: below
-    it the truth lay outside the covariance's 95 % ellipsoid in about 10 %
-    of the scenes of every kind tried (generic, two random planes, critical
-    planes and hyperboloids; 50 and 200 pairs, 0.5 and 1 px), above it in
-    77 % or more; it flags 1 in 120 generic scenes without outliers (50 and
-    200 pairs) and 4 in 100 with half of 50 pairs outliers.  Returns as
+    translation's to the region's extent in each.  ``_REACH = 2.5``: on
+    scenes of every kind tried (generic, two random planes, critical planes
+    and hyperboloids; 50 and 200 pairs, 0.5 and 1 px) the truth lay outside
+    the covariance's 95 % ellipsoid in about 10 % of those below it and in
+    77 % or more of those above; ``studies/near_critical.py`` measures what
+    it flags (generic scenes: 0 of 120, and 3 of the 400 of
+    ``studies/robust_peers.py``, at 50 % outliers).  Returns as
     :func:`_critical_checks`.
     """
     for attempt in range(2):
