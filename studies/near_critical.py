@@ -43,7 +43,8 @@ from relori import robust as rb
 from relori.critical import critical_scene, plane_pair_scene
 from relori.rays import camera_matrix, synthetic_scene
 from relori.robust import estimate_relative_pose
-from studies._common import child_seed, int_seed, machine_description, make_parser, markdown_table, write_report
+from studies._common import (child_seed, int_seed, machine_description, make_parser, markdown_table,
+                             new_figure, save_figure, write_report)
 from studies.robust_peers import scene as peers_scene
 
 NAME = "near_critical"
@@ -141,6 +142,7 @@ def main(argv=None) -> dict:
     p = make_parser(NAME, __doc__.splitlines()[0], n_default=30, n_help="scenes per cell")
     p.add_argument("--sizes", default="50,200", help="numbers of pairs")
     p.add_argument("--noise", default="0.5,1.0", help="pixel noise levels")
+    p.add_argument("--kinds", default=",".join(KINDS), help="scene kinds (default: all)")
     p.add_argument("--peers-n", type=int, default=100,
                    help="robust_peers scenes per false-alarm cell (0: none; default 100)")
     args = p.parse_args(argv)
@@ -148,11 +150,14 @@ def main(argv=None) -> dict:
     machine = machine_description()
     sizes = [int(x) for x in args.sizes.split(",")]
     noises = [float(x) for x in args.noise.split(",")]
+    kinds = [k.strip() for k in args.kinds.split(",")]
+    if not set(kinds) <= set(KINDS):
+        p.error(f"--kinds: each of {', '.join(KINDS)}")
     s0 = synthetic_scene(50, rng=0, noise_px=0.5)            # warm-up outside the timings
     estimate_relative_pose(s0.left_px, s0.right_px, s0.K, sigma_px=0.5, seed=0)
 
     rows, cells = [], {}
-    for kind in KINDS:
+    for kind in kinds:
         for n in sizes:
             for noise in noises:
                 c = cell(kind, n, noise, args)
@@ -192,9 +197,20 @@ def main(argv=None) -> dict:
             "only the ratio means anything).\n\n"
             + markdown_table(["n", "outliers", "statuses before", "statuses after", "flagged",
                               "median time before / after (ms)"], prow))
+    if not args.no_plot:
+        f, (ax,) = new_figure(1, width=7.0)
+        x = np.arange(len(kinds))
+        for k, (arm, dx) in enumerate((("before", -0.2), ("after", 0.2))):
+            tot = [sum(c[arm]["outside"] for key, c in cells.items() if key.startswith(kind + "/"))
+                   for kind in kinds]
+            ax.bar(x + dx, tot, width=0.4, label=arm)
+        ax.set_xticks(x, kinds, fontsize=7)
+        ax.set_ylabel("successes with the truth outside the 95 % ellipsoid")
+        ax.legend()
+        save_figure(f, NAME, args.out)
     elapsed = time.perf_counter() - t_start
     write_report(NAME, args.out, "Overconfident poses near critical configurations (issue 13, item 4)",
-                 argv, args, sections, figure=None, machine=machine, elapsed=elapsed)
+                 argv, args, sections, figure=not args.no_plot, machine=machine, elapsed=elapsed)
     return {"cells": cells, "false_alarms": fa}
 
 
