@@ -1485,7 +1485,7 @@ def plane_pair_scene(
     ``critical=True`` and no noise the Jacobian of the coplanarity errors at
     the true pose is singular (the fourth-order flatness of IJCV section 12);
     with noise the least-squares pose sits in a flat, bent valley and its
-    covariance understates the uncertainty (``tests/relori/test_near_critical.py``).
+    covariance understates the uncertainty (``tests/relori/test_near_critical_planes.py``).
 
     References
     ----------
