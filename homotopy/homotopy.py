@@ -47,7 +47,9 @@ from functools import cached_property
 
 import numpy as np
 
-from .system import PolynomialSystem, VariableGroup
+from .system import PolynomialSystem, VariableGroup, structure_key
+
+_EPS = float(np.finfo(float).eps)
 
 __all__ = ["WorkingSystem", "homogenize", "random_patches", "random_gamma", "HomotopyStructure",
            "homotopy_structure", "StraightLineHomotopy"]
@@ -106,15 +108,19 @@ class WorkingSystem:
         their patch-normalised homogeneous coordinates.
         """
         X = np.asarray(X)
-        n0 = self.original.n_variables
-        out = np.array(X[..., :n0], copy=True)
-        for g, idx in enumerate(self.groups):
-            h = self.homogenizer[g]
-            if h >= 0:
-                orig = [i for i in idx if i < n0]
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    out[..., orig] = X[..., orig] / X[..., h][..., None]
+        out = np.array(X[..., :self.original.n_variables], copy=True)
+        if self._dehomogenized:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                for orig, h in self._dehomogenized:
+                    out[..., orig] = X[..., orig] / X[..., h, None]
         return out
+
+    @cached_property
+    def _dehomogenized(self):
+        """(original variables, homogenising coordinate) of each affine working group."""
+        n0 = self.original.n_variables
+        return tuple((np.array([i for i in idx if i < n0], dtype=np.intp), self.homogenizer[g])
+                     for g, idx in enumerate(self.groups) if self.homogenizer[g] >= 0)
 
     @property
     def infinity(self):
@@ -141,6 +147,12 @@ class WorkingSystem:
         """(indices, homogenising coordinate) of the working groups that were affine."""
         return tuple((np.array(idx), self.homogenizer[g]) for g, idx in enumerate(self.groups)
                      if self.homogenizer[g] >= 0)
+
+    @cached_property
+    def _affine_spec(self) -> np.ndarray:
+        """:attr:`_affine_groups` for the compiled tracker's checkpoint: per group its homogenising
+        coordinate, its size and its indices, in one int64 array."""
+        return np.array([v for idx, h in self._affine_groups for v in (h, len(idx), *idx)], dtype=np.int64)
 
     def scaled_quality(self, X):
         """Residual and condition number of endpoints, free of the scale of the variables.
@@ -353,6 +365,14 @@ class WorkingSystem:
                 if good.any():
                     out[rest[good]] = self._slice_solves(Z0[rest[good]], _null_direction(Jr[good], cols[rest[good]]),
                                                          offset, iterations)
+            # where components cross (x y = 0 twice, at 0) every direction is flat and the one
+            # found bisects the lines: on its slice the start point is a critical point of the
+            # equations, where Gauss-Newton stalls; a fixed generic direction (the random slice of
+            # Bates et al.) meets each component at a regular point
+            rest = np.nonzero(finite & ~out)[0]
+            if len(rest):
+                w = _generic_direction(int(self._free.sum()))
+                out[rest] = self._slice_solves(Z0[rest], np.broadcast_to(w, (len(rest), len(w))), offset, iterations)
         return out
 
     def _slice_solves(self, Z0, v, offset, iterations):
@@ -365,15 +385,19 @@ class WorkingSystem:
         u0 = Z0[:, keep]
         size = np.linalg.norm(u0, axis=-1)
         # the unit-norm residual tells a solution only where the slice's offset is a fair part
-        # of the unit-norm representative: near the origin of the chart every point has a tiny one
-        fair = size >= 0.1 * np.linalg.norm(Z0, axis=-1)
-        size = np.where(size > 0, size, 1.0)            # a root at the origin: no scale, take 1
+        # of the unit-norm representative (near the origin of the chart every point has a tiny
+        # one): near the origin the offset is taken relative to the representative's norm instead
+        # (where x y = 0 twice meets at 0, the relative residual of a monomial is 1 on its lines)
+        size = np.maximum(size, 0.1 * np.linalg.norm(Z0, axis=-1))
         p = u0 + offset * size[:, None] * v
         Z = Z0.copy()
         Z[:, keep] = p                                  # off the singular point itself
         Z, _ = self._chart_point(Z)
         m = self.system.n_equations
+        live = np.ones(len(Z), dtype=bool)      # points whose Gauss-Newton has not converged
         for _ in range(iterations):
+            if not live.any():
+                break
             F, Jc, S, _ = self._chart_system(Z)
             u = Z[:, keep]
             A = np.concatenate([Jc, np.conj(v)[:, None, :]], axis=1)
@@ -387,14 +411,22 @@ class WorkingSystem:
                 d = np.linalg.solve(Ah @ A, (Ah @ b[..., None]))[..., 0]
             except np.linalg.LinAlgError:
                 break
+            # a converged point stays (a step at the rounding level of its coordinates, or one
+            # that is not finite: on x y = 0 the step halves y's exponent each time, down to an
+            # underflow of the term scales that would throw the point away)
+            step = np.linalg.norm(d, axis=-1)
+            ok = np.isfinite(step)
+            go = live & ok
             Zn = Z.copy()
-            Zn[:, keep] = u + d
-            Z, _ = self._chart_point(Zn)
+            Zn[np.ix_(go, keep)] = u[go] + d[go]
+            Zn, _ = self._chart_point(Zn)
+            Z = np.where(go[:, None], Zn, Z)
+            live = go & (step > 4 * _EPS * np.linalg.norm(u, axis=-1))
         F, _, S, _ = self._chart_system(Z)
         rr = (np.abs(F) / S).max(axis=-1, initial=0.0)
         rh = self._unit_norm_residual(Z, F)
         moved = np.linalg.norm(Z[:, keep] - u0, axis=-1) >= 0.5 * offset * size
-        return moved & (((rr <= 1e-11) & np.isfinite(rr)) | ((rh <= 1e-11) & np.isfinite(rh) & fair))
+        return moved & (((rr <= 1e-11) & np.isfinite(rr)) | ((rh <= 1e-11) & np.isfinite(rh)))
 
     def _unit_norm_residual(self, Z, F):
         """``max_k |F_k| / ||c_k||`` at the unit-norm representative of chart points Z (k, n)
@@ -474,6 +506,14 @@ class WorkingSystem:
             S = np.where(S > 0, S, 1.0)
         keep = self._free
         return F, np.concatenate(rows, axis=1)[:, :, keep], S, cols[:, keep]
+
+
+def _generic_direction(n):
+    """A fixed unit complex direction of C^n with no special relation to any system (the same in
+    every call: drawn from a constant seed; no generator is kept)."""
+    rng = np.random.default_rng(0x5EED)
+    w = rng.standard_normal(n) + 1j * rng.standard_normal(n)
+    return w / np.linalg.norm(w)
 
 
 def _null_direction(J, cols):
@@ -569,6 +609,7 @@ def homogenize(system: PolynomialSystem, mode: str = "multihomogeneous", rng=Non
                         added_equations=len(plan.extra_groups))
     out.__dict__["degrees"] = plan.degrees     # (the cached property, from the structure's plan)
     out.__dict__["_plan"] = plan               # (keys the caches of the start systems' set-up)
+    ws.__dict__["_skey"] = plan.key
     return out
 
 
@@ -586,6 +627,7 @@ class _WorkingPlan:
     extra_groups: tuple        # sizes of the projective groups dehomogenised at random
     extra_names: list
     degrees: np.ndarray        # (n_equations, n_groups) WorkingSystem.degrees, read-only
+    key: tuple                 # the working system's structure key (PolynomialSystem._structure_key)
 
 
 _WORKING_PLANS: dict = {}
@@ -650,7 +692,7 @@ def _working_plan(system, mode) -> _WorkingPlan:
     plan = _WorkingPlan(exponents=Ew[order], equation=eq[order], order=order, n_equations=n_eq,
                         groups=tuple(groups), vgroups=vgroups, homogenizer=tuple(homog),
                         extra_groups=tuple(extra_groups), extra_names=[f"h{j}" for j in range(n_aff)],
-                        degrees=degrees)
+                        degrees=degrees, key=structure_key(Ew[order], eq[order], n_eq, vgroups))
     if len(_WORKING_PLANS) > 256:
         _WORKING_PLANS.clear()
     _WORKING_PLANS[key] = plan
@@ -727,6 +769,13 @@ class HomotopyStructure:
     def n_terms(self) -> int:
         return len(self.equation)
 
+    @cached_property
+    def _in_place(self):
+        """Whether the target's and the start's terms are the merged ones, in order."""
+        U = len(self.equation)
+        return tuple(bool(len(i) == U and np.array_equal(i, np.arange(U))) for i in
+                     (self.target_index, self.start_index))
+
 
 _STRUCTURES: dict = {}
 
@@ -741,17 +790,16 @@ def homotopy_structure(target: PolynomialSystem, start: PolynomialSystem = None)
         coordinates).  ``start`` defaults to ``target`` (parameter homotopies).
     """
     start = target if start is None else start
+    # (the keys hold the structures that the checks below read: a pair found has passed them)
+    key = (target._structure_key(), start._structure_key(), start is target)   # (each cached per system)
+    s = _STRUCTURES.get(key)
+    if s is not None:
+        return s
     if target.n_variables != start.n_variables or target.n_equations != start.n_equations:
         raise ValueError("start must have the same variables and number of equations as target")
     groups = tuple(tuple(g.indices) for g in target.groups)
     if not all(g.projective for g in target.groups):
         raise ValueError("target: every group must be projective (use homogenize first)")
-    key = (target.term_exponents.tobytes(), target.term_equation.tobytes(),
-           start.term_exponents.tobytes(), start.term_equation.tobytes(), groups,
-           target.n_variables, target.n_equations, start is target)
-    s = _STRUCTURES.get(key)
-    if s is not None:
-        return s
     n, m = target.n_variables, target.n_equations
     tF = len(target.term_equation)
     if start is target:
@@ -798,8 +846,10 @@ def _scaled_norms(c, equation, m):
     return M * np.sqrt(s2)
 
 
-def _scatter(index, unique, coef, width):
-    coef = np.atleast_2d(coef)
+def _scatter(index, unique, coef, width, identity=False):
+    """The merged coefficients (rows of ``width``) of terms ``coef`` (2-D) at ``index``; a copy."""
+    if identity:                                    # (every term in place: the same numbers)
+        return np.array(coef, dtype=np.complex128, copy=True)
     out = np.zeros((coef.shape[0], width), dtype=np.complex128)
     if unique:
         out[:, index] = coef
@@ -863,21 +913,25 @@ class StraightLineHomotopy:
     def _scale_and_set(self, structure, target_equation, cF, cG, gamma, patches):
         """Scale each target equation to unit coefficient norm, merge the terms, :meth:`_set`."""
         m = structure.n_equations
-        with np.errstate(over="ignore", under="ignore"):     # (then _scaled_norms below)
-            w = np.abs(cF) ** 2
-            if cF.shape[0] <= 8:   # the same sums, term by term in order, without np.add.at's setup
-                sF = np.stack([np.bincount(target_equation, weights=row, minlength=m) for row in w])
-            else:
-                sF = np.zeros((cF.shape[0], m))
-                np.add.at(sF.T, target_equation, w.T)
-        if np.all((sF > 1e-280) & (sF < 1e280)):
+        N = cF.shape[0]
+        ab = np.abs(cF)
+        if ab.max(initial=0.0) < 1e150:               # |c|^2 cannot overflow (underflow is ignored)
+            w = ab * ab
+        else:
+            with np.errstate(over="ignore"):           # (then _scaled_norms below)
+                w = ab * ab
+        # the sums term by term in order (bincount's), of every row in one call: row r's
+        # equation e is bin r m + e
+        bins = target_equation if N == 1 else (np.arange(0, N * m, m)[:, None] + target_equation).ravel()
+        sF = np.bincount(bins, weights=w.ravel(), minlength=N * m).reshape(N, m)
+        if 1e-280 < sF.min(initial=1.0) and sF.max(initial=1.0) < 1e280:
             sF = np.sqrt(sF)
         else:                                             # |c|^2 overflows or loses digits
             sF = np.maximum(_scaled_norms(cF, target_equation, m), 1e-150)
         cF = cF / sF[:, target_equation]
         U = structure.n_terms
-        a = _scatter(structure.target_index, structure.target_unique, cF, U)
-        b = _scatter(structure.start_index, structure.start_unique, cG, U)
+        a = _scatter(structure.target_index, structure.target_unique, cF, U, structure._in_place[0])
+        b = _scatter(structure.start_index, structure.start_unique, cG, U, structure._in_place[1])
         self._set(structure, a, b, gamma, patches, sF)
 
     @classmethod
@@ -903,12 +957,16 @@ class StraightLineHomotopy:
         self.program = structure.program
         self.n = structure.n
         self.n_equations = structure.n_equations
-        N = max(a.shape[0], b.shape[0], np.size(gamma))
+        scalar = isinstance(gamma, (int, float, complex, np.number)) or np.ndim(gamma) == 0
+        N = max(a.shape[0], b.shape[0], 1 if scalar else np.size(gamma))
         self.a = np.ascontiguousarray(a)
         self.b = np.ascontiguousarray(b)
-        self.gamma = np.full(N, gamma, dtype=np.complex128) if np.ndim(gamma) == 0 else \
-            np.broadcast_to(np.asarray(gamma, dtype=np.complex128), (N,)).copy()
-        g = self.gamma[:, None] if np.ndim(gamma) else complex(gamma)
+        if scalar:
+            self.gamma = np.empty(N, dtype=np.complex128)
+            self.gamma.fill(gamma)
+        else:
+            self.gamma = np.broadcast_to(np.asarray(gamma, dtype=np.complex128), (N,)).copy()
+        g = complex(gamma) if scalar else self.gamma[:, None]
         self.delta = np.ascontiguousarray(g * self.b - self.a)
         if patches is not None:
             A = np.asarray(patches, dtype=np.complex128)
