@@ -25,6 +25,12 @@ pose lies outside the 95 % ellipsoid of the covariance the estimate reports
 matrix at the returned pose; > 30: far outside); the scenes the reach check
 flags (status 4, "near a critical configuration"); the median time.
 
+:func:`relori.estimate.relative_orientation` (``--ro-n`` scenes per kind, n = 100,
+0.5 px, ``sigma`` per ray from the pixels): its ``near_critical`` warning
+before (the reach check of ``relori.estimate._profile_reach`` off) and after,
+and the successes without that warning whose truth lies outside the 95 %
+ellipsoid of its covariance (Mahalanobis^2 under its pseudo-inverse).
+
 False alarms (``--peers-n`` scenes per cell): the generic scenes of
 ``studies/robust_peers.py`` (noise uniform in [0.5, 1] px, ``sigma_px = 1``,
 0 % and 50 % outliers, n = 50 and 200), statuses before and after and the
@@ -35,9 +41,11 @@ from __future__ import annotations
 
 import contextlib
 import time
+from unittest import mock
 
 import numpy as np
 
+from relori import estimate as es
 from relori import quaternion as quat
 from relori import robust as rb
 from relori.critical import critical_scene, plane_pair_scene
@@ -123,6 +131,38 @@ def cell(kind, n, noise, args):
     return out
 
 
+def ro_cell(kind, args, n=100, noise=0.5):
+    """relative_orientation before and after its reach check on ``--ro-n`` scenes of a kind."""
+    out = {a: dict(success=0, warned=0, unwarned_outside=0, times=[]) for a in ("before", "after")}
+    k = KINDS.index(kind)
+    for i in range(args.ro_n):
+        s = make_scene(kind, n, noise, child_seed(args.seed, 5, k, i))
+        L, sl = rb._rays_and_sigma(s.left_px, s.K, noise)
+        Rr, sr = rb._rays_and_sigma(s.right_px, s.K, noise)
+        seed = int_seed(child_seed(args.seed, 6, k, i))
+        for arm in (("before", "after") if i % 2 == 0 else ("after", "before")):
+            t0 = time.perf_counter()
+            with (mock.patch.object(es, "_profile_reach", lambda *a, **kw: None) if arm == "before"
+                  else contextlib.nullcontext()):
+                r = es.relative_orientation(L, Rr, sigma=sl, sigma_right=sr, seed=seed)
+            c = out[arm]
+            c["times"].append(time.perf_counter() - t0)
+            warned = "near_critical" in r.warnings
+            c["warned"] += warned
+            if r.success and r.best is not None:
+                c["success"] += 1
+                best = r.best
+                dq = quat.canonical(quat.multiply(s.q, quat.conjugate(best.q)))
+                axis, angle = quat.to_axis_angle(dq)
+                b = np.asarray(best.b) / np.linalg.norm(best.b)
+                bt = np.asarray(s.b) / np.linalg.norm(s.b)
+                bt = bt if bt @ b > 0 else -bt
+                d = np.concatenate([bt - b, np.asarray(axis, dtype=float) * float(angle)])
+                C = np.linalg.pinv(0.5 * (best.covariance + best.covariance.T), hermitian=True)
+                c["unwarned_outside"] += (not warned) and float(d @ C @ d) > CHI2_5
+    return out
+
+
 def peers(n, ratio, args):
     K = camera_matrix(800.0, (640, 480))
     out = {a: dict(status={}, flagged=0, times=[]) for a in ("before", "after")}
@@ -143,6 +183,8 @@ def main(argv=None) -> dict:
     p.add_argument("--sizes", default="50,200", help="numbers of pairs")
     p.add_argument("--noise", default="0.5,1.0", help="pixel noise levels")
     p.add_argument("--kinds", default=",".join(KINDS), help="scene kinds (default: all)")
+    p.add_argument("--ro-n", type=int, default=10,
+                   help="relative_orientation scenes per kind (0: none; default 10, 1-3 s each)")
     p.add_argument("--peers-n", type=int, default=100,
                    help="robust_peers scenes per false-alarm cell (0: none; default 100)")
     args = p.parse_args(argv)
@@ -176,6 +218,24 @@ def main(argv=None) -> dict:
         + markdown_table(["kind", "n", "noise (px)", "before: successes (outside, far)",
                           "after: successes (outside, far)", "flagged", "median time before / after (ms)"],
                          rows)]
+    ro = {}
+    if args.ro_n:
+        rrow = []
+        for kind in kinds:
+            c = ro_cell(kind, args)
+            ro[kind] = c
+            bb, aa = c["before"], c["after"]
+            rrow.append([kind, f"{bb['success']} / {bb['warned']} / {bb['unwarned_outside']}",
+                         f"{aa['success']} / {aa['warned']} / {aa['unwarned_outside']}",
+                         f"{np.median(bb['times']):.2f} / {np.median(aa['times']):.2f}"])
+            if not args.quiet:
+                print(*rrow[-1], sep=" | ", flush=True)
+        sections.append(
+            f"## relative_orientation ({args.ro_n} scenes per kind, n = 100, 0.5 px)\n\n"
+            "Successes / near_critical warnings / successes without the warning whose truth lies "
+            "outside the 95 % ellipsoid of the reported covariance, before and after the reach "
+            "check, same scenes and seeds.\n\n"
+            + markdown_table(["kind", "before", "after", "median time before / after (s)"], rrow))
     fa = {}
     if args.peers_n:
         prow = []
@@ -211,7 +271,7 @@ def main(argv=None) -> dict:
     elapsed = time.perf_counter() - t_start
     write_report(NAME, args.out, "Overconfident poses near critical configurations (issue 13, item 4)",
                  argv, args, sections, figure=not args.no_plot, machine=machine, elapsed=elapsed)
-    return {"cells": cells, "false_alarms": fa}
+    return {"cells": cells, "relative_orientation": ro, "false_alarms": fa}
 
 
 if __name__ == "__main__":

@@ -5,7 +5,7 @@ from studies import near_critical
 
 def test_near_critical_study_smoke(tmp_path):
     r = near_critical.main(["--n", "1", "--sizes", "50", "--noise", "0.5", "--peers-n", "1",
-                            "--kinds", "generic,critical planes", "--no-plot", "--quiet",
+                            "--kinds", "generic,critical planes", "--ro-n", "0", "--no-plot", "--quiet",
                             "--out", str(tmp_path)])
     md = (tmp_path / "near_critical.md").read_text()
     assert "## Successes and the truth" in md and "## False alarms" in md
