@@ -178,6 +178,13 @@ def peers(n, ratio, args):
     return out
 
 
+def _add(rows, row, args):
+    """Append a table row, and print it unless ``--quiet``."""
+    rows.append(row)
+    if not args.quiet:
+        print(*row, sep=" | ", flush=True)
+
+
 def main(argv=None) -> dict:
     p = make_parser(NAME, __doc__.splitlines()[0], n_default=30, n_help="scenes per cell")
     p.add_argument("--sizes", default="50,200", help="numbers of pairs")
@@ -205,11 +212,10 @@ def main(argv=None) -> dict:
                 c = cell(kind, n, noise, args)
                 cells[f"{kind}/{n}/{noise}"] = c
                 b, a = c["before"], c["after"]
-                rows.append([kind, n, noise, f"{b['success']} ({b['outside']}, {b['far']})",
-                             f"{a['success']} ({a['outside']}, {a['far']})", a["flagged"],
-                             f"{1e3 * np.median(b['times']):.0f} / {1e3 * np.median(a['times']):.0f}"])
-                if not args.quiet:
-                    print(*rows[-1], sep=" | ", flush=True)
+                _add(rows, [kind, n, noise, f"{b['success']} ({b['outside']}, {b['far']})",
+                            f"{a['success']} ({a['outside']}, {a['far']})", a["flagged"],
+                            f"{1e3 * np.median(b['times']):.0f} / {1e3 * np.median(a['times']):.0f}"],
+                     args)
     sections = [
         f"## Successes and the truth against the reported covariance ({args.n} scenes per cell)\n\n"
         "Successes (of them: the truth outside the reported covariance's 95 % ellipsoid, "
@@ -225,11 +231,9 @@ def main(argv=None) -> dict:
             c = ro_cell(kind, args)
             ro[kind] = c
             bb, aa = c["before"], c["after"]
-            rrow.append([kind, f"{bb['success']} / {bb['warned']} / {bb['unwarned_outside']}",
-                         f"{aa['success']} / {aa['warned']} / {aa['unwarned_outside']}",
-                         f"{np.median(bb['times']):.2f} / {np.median(aa['times']):.2f}"])
-            if not args.quiet:
-                print(*rrow[-1], sep=" | ", flush=True)
+            _add(rrow, [kind, f"{bb['success']} / {bb['warned']} / {bb['unwarned_outside']}",
+                        f"{aa['success']} / {aa['warned']} / {aa['unwarned_outside']}",
+                        f"{np.median(bb['times']):.2f} / {np.median(aa['times']):.2f}"], args)
         sections.append(
             f"## relative_orientation ({args.ro_n} scenes per kind, n = 100, 0.5 px)\n\n"
             "Successes / near_critical warnings / successes without the warning whose truth lies "
@@ -244,12 +248,10 @@ def main(argv=None) -> dict:
                 c = peers(n, ratio, args)
                 fa[f"{n}/{ratio}"] = c
                 fmt = lambda d: ", ".join(f"{k}: {v}" for k, v in sorted(d.items()))  # noqa: E731
-                prow.append([n, f"{int(100 * ratio)} %", fmt(c["before"]["status"]),
-                             fmt(c["after"]["status"]), c["after"]["flagged"],
-                             f"{1e3 * np.median(c['before']['times']):.1f} / "
-                             f"{1e3 * np.median(c['after']['times']):.1f}"])
-                if not args.quiet:
-                    print(*prow[-1], sep=" | ", flush=True)
+                _add(prow, [n, f"{int(100 * ratio)} %", fmt(c["before"]["status"]),
+                            fmt(c["after"]["status"]), c["after"]["flagged"],
+                            f"{1e3 * np.median(c['before']['times']):.1f} / "
+                            f"{1e3 * np.median(c['after']['times']):.1f}"], args)
         sections.append(
             f"## False alarms on the robust_peers scenes ({args.peers_n} per cell)\n\n"
             "Statuses before and after (0 is success), the scenes the reach check flags, and the "
