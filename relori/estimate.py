@@ -91,13 +91,13 @@ Rev: B.K.P. Horn, "Relative Orientation Revisited" (1990), sections 2.3, 2.4,
 from __future__ import annotations
 
 import dataclasses
-import functools
 import inspect
 import numbers
 import time
 
 import numpy as np
 
+from relori import _distributions as dist
 from relori import groups
 from relori import quaternion as quat
 from relori.coplanarity import closest_approach, triple_products, weights_ijcv
@@ -653,14 +653,13 @@ def _rotation_fit(rays, sigma_l, sigma_r, sigma_given, used, level, exact_rms,
             cof = np.full((3, 3), np.inf)
     cov = vf * cof
     exact = bool(np.sqrt(np.mean(r2)) <= exact_rms)
-    from scipy import stats   # imported when needed: scipy.stats costs ~1 s to import
-    chi_p = float(stats.chi2.sf(error, dof)) if sigma_given else np.nan
+    chi_p = float(dist.chi2_sf(error, dof)) if sigma_given else np.nan
     f_stat = f_p = np.nan
     if general_error is not None and m > 5 and np.isfinite(general_error):
         with np.errstate(all="ignore"):
             f_stat = float(np.float64(error - general_error) / (m + 2)
                            / (np.float64(general_error) / (m - 5)))
-        f_p = float(stats.f.sf(f_stat, m + 2, m - 5)) if not np.isnan(f_stat) else np.nan
+        f_p = float(dist.f_sf(f_stat, m + 2, m - 5)) if not np.isnan(f_stat) else np.nan
     rejected = (np.isfinite(chi_p) and chi_p < level) or (np.isfinite(f_p) and f_p < level) \
         or (np.isnan(chi_p) and np.isnan(f_p))
     full = np.full(rays.n, np.nan)
@@ -1152,8 +1151,7 @@ def _leave_one_out(rays, best, *, scheme, weights, sigma, sigma_right, options, 
     with np.errstate(divide="ignore", invalid="ignore"):
         F = np.maximum(best.error - err, 0.0) / vf
     F = np.where(np.isfinite(F), F, np.inf)
-    from scipy import stats   # imported when needed: scipy.stats costs ~1 s to import
-    p = stats.f.sf(F, 1, dof)
+    p = dist.f_sf(F, 1, dof)
     rot = np.array([quat.angle_between(r.q, best.q) for r in res])
     base = np.array([np.arccos(np.clip(r.b @ best.b, -1.0, 1.0)) for r in res])
     conv = np.array([r.success for r in res], dtype=bool)
@@ -1199,8 +1197,7 @@ def _leave_one_out_downdate(rays, best, prob, S, *, level, used=None):
     with np.errstate(divide="ignore", invalid="ignore"):
         F = np.maximum(drop, 0.0) / vf
     F = np.where(np.isfinite(F), F, np.inf)
-    from scipy import stats   # imported when needed: scipy.stats costs ~1 s to import
-    pv = stats.f.sf(F, 1, dof)
+    pv = dist.f_sf(F, 1, dof)
     T = S.to_bw(q, np.asarray(best.b)[None])[0]   # (δb, δω) from the scheme's increments
     bw = delta @ T.T
     rot = np.linalg.norm(bw[:, 3:], axis=1)
@@ -1478,13 +1475,7 @@ def _assess(rays, prob, best, search, used, n_distinct, level):
     return status, warnings, notes, rot, crit, kappa
 
 
-@functools.lru_cache(maxsize=4096)
-def _quantile(name, p, *dof):
-    """``scipy.stats.<name>.ppf(p, *dof)`` as a float, remembered (a call costs ~0.1 ms; the
-    degrees of freedom repeat from estimate to estimate)."""
-    from scipy import stats  # noqa: PLC0415 (scipy.stats costs ~1 s to import)
-
-    return float(getattr(stats, name).ppf(p, *dof))
+_quantile = dist.quantile
 
 
 def _likelihood_rise(S, m, level=0.95, p=5):

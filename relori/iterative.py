@@ -101,6 +101,7 @@ import numbers
 
 import numpy as np
 
+from relori import _distributions as dist
 from relori import groups
 from relori import quaternion as quat
 from relori import solutions as sol
@@ -1134,9 +1135,8 @@ def _result(prob: _Problem, S, P: dict, i: int) -> OrientationResult:
         else:
             wt = _estimated_weights(prob, q[None], b[None], P["mask"][i][None])[0]
             chi2 = float(np.sum(wt * P["e"][i] ** 2))
-        from scipy import stats   # imported when needed: scipy.stats costs ~1 s to import
-        cdf = stats.chi2.cdf(chi2, dof)
-        pval = float(min(1.0, 2.0 * min(cdf, stats.chi2.sf(chi2, dof))))
+        cdf = dist.chi2_cdf(chi2, dof)
+        pval = float(min(1.0, 2.0 * min(cdf, dist.chi2_sf(chi2, dof))))
         passed = bool(pval >= opts.chi2_level)
     alpha, beta = P["alpha"][i], P["beta"][i]
     n_pos = int(np.sum((alpha > 0) & (beta > 0) & mask))

@@ -68,7 +68,7 @@ np.savez(out, left=s.rays.left, right=s.rays.right, q=s.q, b=s.b)
 _SOLVE = """
 import json, resource, sys, time
 import numpy as np
-import scipy.stats  # imported before the clock starts (the library imports it lazily)
+import scipy.special  # imported before the clock starts (the library imports it lazily)
 from relori import quaternion as quat
 from relori.estimate import relative_orientation
 from relori.rays import RayPairs
