@@ -426,6 +426,188 @@ def _chart_nonsingular(chart, x, step, cond, opts):
     return ok, xr, rr, rc
 
 
+#: Newton iterations at ``t = 0`` from a diverging path's last waypoint (see _finite_beyond_waypoints)
+_BEYOND_ITERATIONS = 24
+
+
+def _finite_root(chart, infinity, x, res, cond, step, opts):
+    """Which points (k, n) at ``t = 0`` are finite non-singular roots, whatever their scale.
+
+    In the chart: :func:`_chart_nonsingular`, on the points that are roots to half the digits at
+    their own scale with a scale-free condition within ``singular_condition`` before Newton in
+    the chart (Newton there runs a point near infinity off towards overflow, slowly), and whose
+    residual depends on their homogenising coordinates (:func:`_not_at_infinity`: the ends of
+    paths to infinity of heart's total-degree homotopy, at ``|h| / ||x||`` of 1e-16 to 1e-23,
+    pass the rest), all with ``|h| / ||x||`` above ``eps**2`` (roots beyond ``1 / eps**2`` are
+    out of the reach of :func:`_finite_beyond_waypoints`, and their monomials fall out of the
+    range of doubles).  Or, for the roots whose relative residual tells nothing (every term of an
+    equation vanishing, as at ``(s, 0, ..., 0)`` of katsura-n in ``x = y / s``), the verdict of
+    the first pass on an end at ``t = 0``: :func:`_nonsingular` at the unit-norm point (``res``,
+    ``cond``, ``step`` of its refinement) and ``|h| / ||x||`` at least ``at_infinity_tol``.
+    Returns (ok, points, residual, condition): chart-refined with the scale-free residual and
+    condition where the chart accepts, as given elsewhere."""
+    k = len(x)
+    m = infinity(x)
+    xr = np.array(x, dtype=np.complex128, copy=True)
+    rr, rc = np.full(k, np.inf), np.full(k, np.inf)
+    ok = m >= _EPS ** 2
+    i = np.nonzero(ok)[0]
+    if len(i):
+        rr[i], rc[i] = chart.scaled_quality(x[i])
+        ok[i] = (rr[i] <= np.sqrt(_EPS)) & (rc[i] <= opts.singular_condition)
+        i = i[ok[i]]
+        ok[i] = _not_at_infinity(chart, x[i])              # (one evaluation, before Newton's four)
+        i = i[ok[i]]
+    if len(i):
+        ok[i], xi, rr_i, rc_i = _chart_nonsingular(chart, x[i], step[i], cond[i], opts)
+        ok[i[ok[i]]] = _simple(chart, xi[ok[i]], rc_i[ok[i]])
+        j = i[ok[i]]
+        xr[j], rr[j], rc[j] = xi[ok[i]], rr_i[ok[i]], rc_i[ok[i]]
+    with np.errstate(invalid="ignore"):
+        alt = ~ok & _nonsingular(res, cond, step, opts) & (m >= opts.at_infinity_tol)
+    rr[alt], rc[alt] = res[alt], cond[alt]
+    return ok | alt, xr, rr, rc
+
+
+#: Largest scale-free condition of an end that :func:`_finite_root` takes for a simple root in the
+#: chart (see :func:`_simple`)
+_SIMPLE_CONDITION = 1e6
+
+
+def _simple(chart, x, rc):
+    """Whether chart-refined roots (k, n) of scale-free condition ``rc`` are simple: ``rc`` at most
+    :data:`_SIMPLE_CONDITION`, and one more Newton step in the chart moves them by at most
+    ``64 eps rc`` (relative, in the variables): the attainable accuracy of a simple root.  A
+    point ``d`` from a root of multiplicity ``k >= 2`` has a condition of at least about
+    ``1 / d**(k - 1)`` and a Newton step of about ``d / k``, so it passes both only where
+    ``d / 2 <= 64 eps / d`` and ``1 / d <= 1e6``, which no ``d`` satisfies: the step test alone
+    (:func:`_chart_nonsingular`'s, with the unit-norm Newton step, which for a root of large
+    modulus is smaller by about ``|h| / ||x||``) took an end 3.5e-7 (relative) from the double
+    root of ``(x - 1e6)**2``, condition 5.7e6, for a simple root."""
+    z = chart.to_original(x)
+    moved = chart.to_original(chart.chart_newton(x, iterations=1)) - z
+    with np.errstate(invalid="ignore", divide="ignore"):
+        change = np.abs(moved).max(axis=-1) / np.abs(z).max(axis=-1)
+    return (rc <= _SIMPLE_CONDITION) & (change <= 64 * _EPS * np.maximum(rc, 1.0))
+
+
+def _not_at_infinity(chart, x):
+    """Whether roots (k, n) (unit norm per group) are roots of the system, not of its parts of
+    top degree only: their relative residual at their own scale
+    (:meth:`~homotopy.homotopy.WorkingSystem.scaled_quality`) rises above ``sqrt(eps)`` when a
+    homogenising coordinate below ``sqrt(eps)`` (relative to its group) is multiplied by
+    ``sqrt(eps)``, each such coordinate on its own.  At a root of modulus ``R`` the terms below
+    the top degree balance the top ones, and that move takes them ``1 / sqrt(eps)`` times
+    further below: the residual becomes the top part's relative size there, of order 1 (1 for
+    ``x**d - c``, at every ``R``); at a point of a path to infinity whose lower terms are
+    already lost in rounding against the top ones (``|h| / ||x||`` of 1e-20 on a degree-4
+    system), the top part alone vanishes and the residual stays at rounding level."""
+    out = np.ones(len(x), dtype=bool)
+    s = float(np.sqrt(_EPS))
+    for idx, hc in zip(chart.groups, chart.homogenizer):
+        if hc < 0:
+            continue
+        m = np.abs(x[:, hc]) / np.linalg.norm(x[:, list(idx)], axis=-1)
+        far = np.nonzero(out & (m < s))[0]
+        if len(far):
+            y = x[far].copy()
+            y[:, hc] *= s
+            out[far] = chart.scaled_quality(y)[0] > s
+    return out
+
+
+def _finite_beyond_waypoints(tw, h, st, inf, last, wps, tracker, opts, quality, chart, infinity, deadline):
+    """The paths called at infinity that end at a finite non-singular root of large modulus.
+
+    The target equations have unit coefficient norm, so a path to a root of modulus ``R`` of an
+    equation of degree ``d`` turns towards it only at about ``t ~ R**-d``; before that its
+    homogenising coordinate decays like a power of ``t``, as on a path to infinity, and
+    neither the valuation on the waypoints (down to ``1e-11``) nor ``at_infinity_tol`` at
+    ``t = 0`` tells them apart.  The affine chart does (:func:`_finite_root`): a simple finite
+    root has the residual and condition free of the variables' scale
+    (:meth:`~homotopy.homotopy.WorkingSystem.scaled_quality`) of a root, and its residual
+    depends on the terms below the top degree, while a point near infinity is no root at its
+    own scale (relative residual of order 1: the ends of eco-5's paths to infinity from its
+    linear-product start, whose chart condition is moderate), is ill-conditioned there, or is a
+    root of the top-degree parts alone (:func:`_not_at_infinity`); its unit-norm representative
+    solves the homogenised equations, so the first pass's own verdict (:func:`_nonsingular`)
+    is taken only with ``|h| / ||x||`` at least ``at_infinity_tol``.  Judged so:
+
+    * a path that reached ``t = 0`` (its end refined there);
+    * a path stopped at a waypoint (the last geometric one, where the first pass leaves the
+      paths it finds diverging), if Newton's method at ``t = 0`` from there converges, in at
+      most :data:`_BEYOND_ITERATIONS` steps, to rounding level (a correction below ``1e-11``)
+      at a point that :func:`_finite_root` accepts: then the path itself is tracked on from that
+      waypoint to ``t = 0``, and its end is judged.  Seen from a point far out on the path, the
+      roots near infinity look like one multiple root there: Newton approaches them linearly,
+      by ``(k - 1) / k`` per step for ``k`` of them (each step about ``1 / ln 10`` of a decade
+      of ``t`` for roots like those of ``x**k = R**k``, so 24 steps reach about 10 decades
+      beyond the waypoint), until it is among them, then quadratically; on a path to infinity
+      it goes on linearly, or is thrown off.  Newton only selects the paths to track (none
+      stops on a growing correction: ``contraction=inf``, since it can overshoot as it
+      enters the cluster): a Newton limit that is some other path's root costs a tracking,
+      not a false verdict.
+
+    An accepted end must lie where the path can end: within ``64 t cond(z)`` of the path's point
+    at its last waypoint ``t`` (``cond`` at the unit-norm point), since a path ending at a
+    simple root ``z`` is within about ``t ||H_x(z)^-1|| ||H_t(z)|| <= t cond(z)`` of it at ``t``
+    (to first order; target and start of unit coefficient norm).  Newton in the chart can carry
+    a point near infinity off to a finite root of another path (two paths of geneig's
+    total-degree homotopy to infinity, to its root (0.36, 0.086, ...): 6e9 times that bound
+    away; the large roots above are within 0.9 times it).
+
+    Returns ``(hit, x, residual, condition, steps)``, all (N, P): the successes, their ends
+    (chart-refined, unit norm), their relative residuals and scale-free condition numbers
+    (where the chart could not judge an end, those of the unit-norm point), and the tracker
+    steps spent.
+    """
+    N, P = inf.shape
+    th = opts.threads
+    reached = st.code == _REACHED
+    hit = np.zeros((N, P), dtype=bool)
+    x, res, cond = st.x.copy(), st.residual.copy(), st.condition.copy()
+    step = np.where(reached, st.newton_step, np.inf)
+    steps = np.zeros((N, P), dtype=np.int64)
+    deep = inf & ~reached & (last >= 1)
+    near = np.zeros((N, P), dtype=bool)
+    x_last = np.take_along_axis(st.x_waypoints, last[..., None, None], axis=2)[:, :, 0]
+    if deep.any():
+        xn, resn, condn, stpn = refine(h, x_last, 0.0, iterations=_BEYOND_ITERATIONS, mask=deep,
+                                       contraction=np.inf, threads=th)
+        with np.errstate(invalid="ignore"):
+            near = deep & (stpn <= 1e-11) & _where_it_can_end(h, x_last, xn, condn, np.abs(wps[last]))
+        if near.any():
+            near[near] = _finite_root(chart, infinity, xn[near], resn[near], condn[near], stpn[near], opts)[0]
+        if near.any() and not _past(deadline):
+            w = np.zeros((N, P, 2), dtype=np.complex128)       # from each path's last waypoint to 0
+            w[..., 0] = wps[last]
+            s = tw(h, x_last, w, tracker, active=near, refine_iterations=opts.refine_iterations, quality=quality,
+                   threads=th)
+            steps += np.where(near, s.accepted + s.rejected, 0)
+            near &= s.code == _REACHED
+            x[near], res[near], cond[near], step[near] = (s.x[near], s.residual[near], s.condition[near],
+                                                          s.newton_step[near])
+        else:
+            near[:] = False
+    cand = ((inf & reached) | near) & np.isfinite(res)
+    if cand.any():
+        ok, xr, rr, rc = _finite_root(chart, infinity, x[cand], res[cand], cond[cand], step[cand], opts)
+        hit[cand] = ok
+        x[hit], res[hit], cond[hit] = xr[ok], rr[ok], rc[ok]
+        _, _, cz, _ = refine(h, x, 0.0, iterations=0, mask=hit, threads=th)      # (Newton in the chart
+        with np.errstate(invalid="ignore"):     # can carry a point near infinity off to another root)
+            hit &= _where_it_can_end(h, x_last, x, cz, np.abs(wps[last]))
+    return hit, x, res, cond, steps
+
+
+def _where_it_can_end(h, x, z, cond, t):
+    """Whether a path at ``x`` at ``t`` can end at the simple root ``z`` (condition ``cond`` at the
+    unit-norm point) at ``t = 0``: such a path is within about ``t ||H_x(z)^-1|| ||H_t(z)|| <= t
+    cond`` of it (to first order; target and start of unit coefficient norm), so not where their
+    projective distance exceeds 64 times that.  Arrays (N, P, n) and (N, P)."""
+    return projective_distance(x, z, h.groups) <= 64 * cond * t
+
+
 def _classify_limits(h, E, eg, ends, opts, infinity, quality, chart, principal_tol=_PRINCIPAL_TOL):
     """Judge the endgame limits of the paths ``eg`` (an :class:`EndgameResult`), updating the
     arrays of ``ends`` (x, status, res, cond, winding) where there is a verdict; returns its mask.
@@ -549,6 +731,12 @@ def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None, ima
         x = np.where((inf & ~reached)[..., None], x_last, x)
         status[inf] = _AT_INFINITY
         open_ &= ~inf
+        if chart is not None and inf.any():     # roots of large modulus, beyond the waypoints
+            big, xb, rb, cb, sb = _finite_beyond_waypoints(tw, h, st, inf, last, wps, tracker, opts, quality, chart,
+                                                           infinity, deadline)
+            x[big], res[big], cond[big] = xb[big], rb[big], cb[big]
+            status[big], winding[big] = _SUCCESS, 1
+            steps = steps + sb
         k0, r0 = endgame_start(last, endgame)
         x_te = np.take_along_axis(st.x_waypoints, k0[..., None, None], axis=2)[:, :, 0]
         x_first = st.x_waypoints[:, :, 1]

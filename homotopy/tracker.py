@@ -605,7 +605,7 @@ def cauchy_endgame_paths(homotopy, x0, radius, patches, options: TrackerOptions 
 
 
 def refine(homotopy, x, t=0.0, *, iterations: int = 3, mask=None, quality=None, threads=None,
-           tol: float = 1e-13):
+           tol: float = 1e-13, contraction: float = 0.25):
     """Newton's method at fixed ``t`` and the quality of the result.
 
     Parameters
@@ -615,14 +615,19 @@ def refine(homotopy, x, t=0.0, *, iterations: int = 3, mask=None, quality=None, 
     t : complex
     iterations : int
         Largest number of Newton iterations (a fresh Jacobian each; stops
-        early when a correction is below ``tol`` or shrinks by less than 4x);
-        0 for the quality alone.
+        early when a correction is below ``tol`` or, from the second on, exceeds
+        ``contraction`` times the one before); 0 for the quality alone.
     mask : ndarray of bool (N, P), optional
     quality : ndarray (N or 1, T), optional
         Coefficients for the quality report instead of ``c(t)``.
     threads : int, optional
     tol : float, default 1e-13
         Newton stops once a correction (in the norm of the unit-norm point) is below this.
+    contraction : float, default 0.25
+        Newton stops once a correction is not below ``contraction`` times the one before:
+        with 0.25, where it no longer converges quadratically (the rounding floor, or a
+        multiple root); with ``inf``, only ``tol`` and ``iterations`` end it (Newton's linear
+        approach to a cluster of roots is followed through).
 
     Returns
     -------
@@ -632,13 +637,15 @@ def refine(homotopy, x, t=0.0, *, iterations: int = 3, mask=None, quality=None, 
         not finite).
     """
     h = homotopy
+    if not (isinstance(contraction, (int, float, np.floating, np.integer)) and contraction > 0):
+        raise ValueError(f"contraction must be a positive number (or inf), got {contraction!r}")
     x = _start_points(x, h.n, "x")
     N, P, _ = x.shape
     c = _c(h.a + complex(t) * h.delta)
     q = None if quality is None else _c(quality, "quality")
     floats = np.full((N, P, 3), np.inf)
-    _core_ext.refine(h.program, c, x, _mask(mask, (N, P), "mask"), int(iterations), q, float(tol), floats,
-                     _threads(threads))
+    _core_ext.refine(h.program, c, x, _mask(mask, (N, P), "mask"), int(iterations), q, float(tol),
+                     float(contraction), floats, _threads(threads))
     return x, floats[..., 0], floats[..., 1], floats[..., 2]
 
 

@@ -752,7 +752,7 @@ void cauchy_endgame(const hc::Program& P, In<cplx> a, In<cplx> delta, In<cplx> p
 // Newton refinement and quality at fixed coefficients c (N or 1, n_terms); x in place,
 // floats (N, P, 3): residual, condition, last Newton step.
 void refine(const hc::Program& P, In<cplx> c, Buf<cplx> x, In<uint8_t> mask, int iterations,
-            nb::object quality, double tol, Buf<double> floats, int threads) {
+            nb::object quality, double tol, double contraction, Buf<double> floats, int threads) {
     require(x.ndim() == 3 && x.shape(2) == static_cast<size_t>(P.n),
             "x must have shape (N, P, n) with n = " + std::to_string(P.n));
     const size_t N = x.shape(0), Pn = x.shape(1), n = P.n;
@@ -787,6 +787,7 @@ void refine(const hc::Program& P, In<cplx> c, Buf<cplx> x, In<uint8_t> mask, int
     }
     hc::Settings s;
     s.refine_tol = tol;
+    s.refine_contraction = contraction;
     run_parallel(P, s, jobs, threads);
 }
 
@@ -1055,7 +1056,7 @@ NB_MODULE(HC_MODULE, m) {
           "winding"_a, "steps"_a, "converged"_a, "accuracy"_a, "radius"_a, "principal"_a, "threads"_a,
           "adaptive"_a = false);
     m.def("refine", &refine, "program"_a, "c"_a, "x"_a, "mask"_a, "iterations"_a, "quality"_a.none(), "tol"_a,
-          "floats"_a, "threads"_a);
+          "contraction"_a, "floats"_a, "threads"_a);
     m.def("evaluate_values", &evaluate_values, "program"_a, "coefficients"_a, "x"_a, "out"_a);
     m.def("evaluate", &evaluate, "program"_a, "a"_a, "delta"_a, "x"_a, "t"_a, "patches"_a);
     m.def("report", &report, "x"_a, "image"_a, "group_of"_a, "tol"_a, "observables"_a, "coefficients"_a, "z"_a,

@@ -622,7 +622,7 @@ class LaneEngine {
                 ++ln.iters;
                 // converged to rounding level, no longer contracting quadratically (the rounding
                 // floor, or a multiple root), or out of iterations
-                end = r1[r] <= s_.refine_tol || (ln.iters >= 2 && r1[r] > 0.25 * prev) ||
+                end = r1[r] <= s_.refine_tol || (ln.iters >= 2 && r1[r] > s_.refine_contraction * prev) ||
                       ln.iters >= ln.job->refine_iterations;
             } else {
                 ln.nstep = INFINITY;

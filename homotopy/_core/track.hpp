@@ -17,7 +17,8 @@
 //
 // At the end of a path: optional Newton iterations with a fresh Jacobian each, until the
 // correction is at rounding level (refine_tol) or stops contracting quadratically (it
-// shrinks by less than 4x: the rounding floor, or a multiple root), then the quality: residual max |H_k| (polynomial rows) and the Frobenius
+// shrinks by less than 1 / refine_contraction, 4x by default: the rounding floor, or a
+// multiple root), then the quality: residual max |H_k| (polynomial rows) and the Frobenius
 // condition number ||J||_F ||J^-1||_F at the unit-norm point with orthogonal
 // patch rows.
 //
@@ -55,6 +56,7 @@ struct Settings {
     double safety = 0.9;
     int32_t predictor = PADE21;
     double refine_tol = 1e-13;
+    double refine_contraction = 0.25;   // refinement ends when a correction exceeds this x the last
 };
 
 struct PathState {
