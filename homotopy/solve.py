@@ -484,11 +484,22 @@ def _simple(chart, x, rc):
     (:func:`_chart_nonsingular`'s, with the unit-norm Newton step, which for a root of large
     modulus is smaller by about ``|h| / ||x||``) took an end 3.5e-7 (relative) from the double
     root of ``(x - 1e6)**2``, condition 5.7e6, for a simple root."""
+    return (rc <= _SIMPLE_CONDITION) & _settled(chart, x, rc)
+
+
+def _settled(chart, x, rc):
+    """Whether one more Newton step in the chart moves chart-refined points (k, n) of scale-free
+    condition ``rc`` by at most ``64 eps rc`` (relative, in the variables): the attainable accuracy
+    of a simple root, which Newton has reached there.  Near a multiple root Newton converges only
+    linearly and its step stays at about the distance to the root over the multiplicity: an end
+    3.3e-7 (relative) from the double root of ``(x - 1e6)**2 (x + 1)``, scale-free condition
+    4.8e6, residual 4e-14, moves by 1.6e-7 where a simple root of that condition would move by at
+    most 6.8e-8."""
     z = chart.to_original(x)
     moved = chart.to_original(chart.chart_newton(x, iterations=1)) - z
     with np.errstate(invalid="ignore", divide="ignore"):
         change = np.abs(moved).max(axis=-1) / np.abs(z).max(axis=-1)
-    return (rc <= _SIMPLE_CONDITION) & (change <= 64 * _EPS * np.maximum(rc, 1.0))
+    return change <= 64 * _EPS * np.maximum(rc, 1.0)
 
 
 def _not_at_infinity(chart, x):
@@ -759,6 +770,8 @@ def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None, ima
                 cand |= deep & np.isfinite(resd)
         if cand.any():
             ok, xr, rr, rc = _chart_nonsingular(chart, x[cand], step0[cand], cond[cand], opts)
+            if ok.any():                # (a point near a multiple root passes the tests above)
+                ok[ok] = _settled(chart, xr[ok], rc[ok])
             hit = np.zeros((N, P), dtype=bool)
             hit[cand] = ok
             x[hit] = xr[ok]

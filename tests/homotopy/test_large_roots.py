@@ -119,3 +119,19 @@ def test_refine_follows_linear_convergence_with_contraction_inf():
     assert (s_inf < 1e-3 * s_default).all()          # 18 more steps of ratio 2/3: (2/3)^18 = 7e-4
     with pytest.raises(ValueError, match="contraction"):
         refine(h, x0, 0.0, contraction=0.0)
+
+
+@pytest.mark.parametrize("seed", [2, 3])
+def test_no_simple_root_reported_next_to_a_large_double_root(seed):
+    # (x - 1e6)^2 (x + 1): the first pass's chart check took an end 3.3e-7 (relative) from the
+    # double root, residual 4e-14, scale-free condition 4.8e6, for a simple root (seeds 2 and 3 of
+    # the multihomogeneous start).  Newton there converges only linearly: the next step moves it by
+    # 1.6e-7, more than the 64 eps cond a settled simple root of that condition can move, so the end
+    # is not a success.  (Seed 5 still reports one, 1.6e-8 from the double root with condition
+    # 3e13, from the adaptive-precision re-track: an open defect.)
+    f = parse_system(["(x-1e6)^2*(x+1)"], "x")
+    r = solve(f, seed=seed, start_system="multihomogeneous")
+    ok = r.is_success
+    assert ok.any()
+    z = r.solutions_all[ok][:, 0]
+    assert np.all(np.abs(z + 1) <= 64 * EPS * np.maximum(1.0, r.condition[ok])), (z, r.condition[ok])
