@@ -414,8 +414,14 @@ def escalate(h, out: dict, target=None, options: PrecisionOptions = PrecisionOpt
         ok = (need & (r.code == TrackCode.REACHED) & (accuracy <= options.final_tol)
               & (r.newton_step <= np.maximum(64 * accuracy, np.where(r.bits > 53, _NEWTON_FLOOR_DD, _NEWTON_FLOOR)))
               & (r.residual <= np.maximum(options.residual_tol, 64 * r.eval_error)))
+    condition = np.array(r.condition, copy=True)
     if chart is not None and ok.any():
-        rr, _ = chart.scaled_quality(r.x[ok])
+        # the residual and condition at the root's own scale, as for the chart's other successes:
+        # the unit-norm representative's condition grows with the scale of the variables, and the
+        # results widen a success's duplicate tolerance by it (3e13 for the roots of cyclic-5 in
+        # x = 1e-3 v merged 62 distinct roots into 13)
+        rr, rc = chart.scaled_quality(r.x[ok])
+        condition[ok] = rc
         ok[ok] = rr <= options.residual_tol
     # a re-tracked end point on top of another non-singular one is a path jump: refused
     others = (out["status"] == _SUCCESS) & ~need
@@ -434,7 +440,7 @@ def escalate(h, out: dict, target=None, options: PrecisionOptions = PrecisionOpt
     new["x_lo"][ok] = r.x_lo[ok]
     new["status"][ok] = _SUCCESS
     new["residual"][ok] = r.residual[ok]
-    new["condition"][ok] = r.condition[ok]
+    new["condition"][ok] = condition[ok]
     new["winding"][ok] = 1
     new["accepted"][ok] = r.accepted[ok]
     new["rejected"][ok] = r.rejected[ok]

@@ -135,3 +135,19 @@ def test_no_simple_root_reported_next_to_a_large_double_root(seed):
     assert ok.any()
     z = r.solutions_all[ok][:, 0]
     assert np.all(np.abs(z + 1) <= 64 * EPS * np.maximum(1.0, r.condition[ok])), (z, r.condition[ok])
+
+
+def test_roots_refound_in_adaptive_precision_keep_their_scale_free_condition():
+    # cyclic-5 (70 roots) in y = 1e3 x: some roots, of scale-free condition about 2, are reached
+    # only by the adaptive-precision re-track; it reported the unit-norm representative's
+    # condition (3e13, from the homogenising coordinate's 3e-4), which widened the results'
+    # duplicate tolerance to 0.4 and merged 62 distinct roots into 13
+    v = [f"v{i}" for i in range(5)]
+    eqs = [" + ".join(f"{1e-3 ** k!r}*" + "*".join(v[(i + j) % 5] for j in range(k)) for i in range(5))
+           for k in range(1, 5)] + [f"{1e-15!r}*" + "*".join(v) + " - 1"]
+    f = parse_system(eqs, ", ".join(v))          # (as text: exact coefficients, checked in adaptive precision)
+    r = solve(f, seed=1, start_system="multihomogeneous")
+    ok = r.is_success
+    assert r.n_success >= 60
+    assert r.n_distinct == r.n_success and np.all(r.multiplicities() == 1)
+    assert r.condition[ok].max() < 1e3          # cyclic-5's roots are well conditioned at their scale
