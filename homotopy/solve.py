@@ -417,12 +417,15 @@ def _chart_nonsingular(chart, x, step, cond, opts):
     """:func:`_nonsingular` with the residual and condition free of the variables' scale (an end
     that only the unit-norm homogeneous representative makes look ill-conditioned, like the roots
     of a Wilkinson polynomial), after Newton in the chart
-    (:meth:`~homotopy.homotopy.WorkingSystem.chart_newton`): (ok, refined points, relative
-    residual, relative condition) for points (k, n)."""
+    (:meth:`~homotopy.homotopy.WorkingSystem.chart_newton`), where Newton has settled
+    (:func:`_settled`): (ok, refined points, relative residual, relative condition) for points
+    (k, n)."""
     xr = chart.chart_newton(x)
     rr, rc = chart.scaled_quality(xr)
     ok = (rr <= opts.residual_tol) & (rc <= opts.singular_condition) & \
         (step <= np.maximum(1e-11, 64 * _EPS * np.fmin(cond, rc)))
+    if ok.any():                        # (a point near a multiple root passes the tests above)
+        ok[ok] = _settled(chart, xr[ok], rc[ok])
     return ok, xr, rr, rc
 
 
@@ -433,7 +436,8 @@ _BEYOND_ITERATIONS = 24
 def _finite_root(chart, infinity, x, res, cond, step, opts):
     """Which points (k, n) at ``t = 0`` are finite non-singular roots, whatever their scale.
 
-    In the chart: :func:`_chart_nonsingular`, on the points that are roots to half the digits at
+    In the chart: :func:`_chart_nonsingular` with a condition of at most :data:`_SIMPLE_CONDITION`,
+    on the points that are roots to half the digits at
     their own scale with a scale-free condition within ``singular_condition`` before Newton in
     the chart (Newton there runs a point near infinity off towards overflow, slowly), and whose
     residual depends on their homogenising coordinates (:func:`_not_at_infinity`: the ends of
@@ -460,7 +464,7 @@ def _finite_root(chart, infinity, x, res, cond, step, opts):
         i = i[ok[i]]
     if len(i):
         ok[i], xi, rr_i, rc_i = _chart_nonsingular(chart, x[i], step[i], cond[i], opts)
-        ok[i[ok[i]]] = _simple(chart, xi[ok[i]], rc_i[ok[i]])
+        ok[i] &= rc_i <= _SIMPLE_CONDITION
         j = i[ok[i]]
         xr[j], rr[j], rc[j] = xi[ok[i]], rr_i[ok[i]], rc_i[ok[i]]
     with np.errstate(invalid="ignore"):
@@ -470,21 +474,14 @@ def _finite_root(chart, infinity, x, res, cond, step, opts):
 
 
 #: Largest scale-free condition of an end that :func:`_finite_root` takes for a simple root in the
-#: chart (see :func:`_simple`)
+#: chart.  A point ``d`` from a root of multiplicity ``k >= 2`` has a condition of at least about
+#: ``1 / d**(k - 1)`` and a Newton step of about ``d / k``, so it passes both this cap and
+#: :func:`_settled` (a step of at most ``64 eps cond``) only where ``d / 2 <= 64 eps / d`` and
+#: ``1 / d <= 1e6``, which no ``d`` satisfies: the unit-norm step test of
+#: :func:`_chart_nonsingular` alone (that Newton step is smaller by about ``|h| / ||x||`` at a root
+#: of large modulus) took an end 3.5e-7 (relative) from the double root of ``(x - 1e6)**2``,
+#: condition 5.7e6, for a simple root.
 _SIMPLE_CONDITION = 1e6
-
-
-def _simple(chart, x, rc):
-    """Whether chart-refined roots (k, n) of scale-free condition ``rc`` are simple: ``rc`` at most
-    :data:`_SIMPLE_CONDITION`, and one more Newton step in the chart moves them by at most
-    ``64 eps rc`` (relative, in the variables): the attainable accuracy of a simple root.  A
-    point ``d`` from a root of multiplicity ``k >= 2`` has a condition of at least about
-    ``1 / d**(k - 1)`` and a Newton step of about ``d / k``, so it passes both only where
-    ``d / 2 <= 64 eps / d`` and ``1 / d <= 1e6``, which no ``d`` satisfies: the step test alone
-    (:func:`_chart_nonsingular`'s, with the unit-norm Newton step, which for a root of large
-    modulus is smaller by about ``|h| / ||x||``) took an end 3.5e-7 (relative) from the double
-    root of ``(x - 1e6)**2``, condition 5.7e6, for a simple root."""
-    return (rc <= _SIMPLE_CONDITION) & _settled(chart, x, rc)
 
 
 def _settled(chart, x, rc):
@@ -770,8 +767,6 @@ def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None, ima
                 cand |= deep & np.isfinite(resd)
         if cand.any():
             ok, xr, rr, rc = _chart_nonsingular(chart, x[cand], step0[cand], cond[cand], opts)
-            if ok.any():                # (a point near a multiple root passes the tests above)
-                ok[ok] = _settled(chart, xr[ok], rc[ok])
             hit = np.zeros((N, P), dtype=bool)
             hit[cand] = ok
             x[hit] = xr[ok]
@@ -892,6 +887,16 @@ def _deeper_endgames(tw, ew, h, xs, rs, E, wrong, ends, endgame, tracker, opts, 
     return got, steps, where
 
 
+def _dd_simple(h, x, mask, threads=None):
+    """Newton at ``t = 0`` in double-double from the points ``x`` (N, P, n) where ``mask``
+    (:func:`~homotopy.tracker.track_adaptive`, no tracking), and which of them it shows to be
+    simple roots: the last correction within ``64 u cond`` (``u = 2**-106``), the attainable
+    accuracy of a double-double Newton fixed point (at a multiple root or a cluster's mean
+    Newton converges only linearly).  Returns the AdaptiveState and that mask."""
+    st = track_adaptive(h, x, (0.0, 0.0), active=mask, start_high=True, track=False, threads=threads)
+    return st, mask & (st.code == _REACHED) & (st.newton_step <= 64 * _DD_EPS * st.condition)
+
+
 def _resolve_clusters(h, x, E, wrong, ends, opts, quality, symmetry):
     """Clusters of simple roots whose endgame gave their mean, resolved by Newton at ``t = 0``.
 
@@ -948,11 +953,9 @@ def _resolve_clusters(h, x, E, wrong, ends, opts, quality, symmetry):
     go = np.zeros((N, P), dtype=bool)
     for i, grp in clusters:
         go[i, grp % P] = True
-    xn = x
-    for _ in range(_CLUSTER_NEWTON):            # linear convergence until inside the cluster
-        xn, _, _, _ = refine(h, xn, 0.0, iterations=1, mask=go, threads=opts.threads)
-    st = track_adaptive(h, xn, (0.0, 0.0), active=go, start_high=True, track=False, threads=opts.threads)
-    simple = go & (st.code == _REACHED) & (st.newton_step <= 64 * _DD_EPS * st.condition)
+    # linear convergence until inside the cluster (no stop on a correction that does not shrink)
+    xn, _, _, _ = refine(h, x, 0.0, iterations=_CLUSTER_NEWTON, mask=go, contraction=np.inf, threads=opts.threads)
+    st, simple = _dd_simple(h, xn, go, opts.threads)
     Z, sep = st.x, np.fmax(tol, 64 * _DD_EPS * st.condition)
     if symmetry is not None:
         Z, sep, simple = (np.concatenate([a, b], axis=1) for a, b in ((Z, symmetry(Z)), (sep, sep), (simple, simple)))
@@ -1229,8 +1232,7 @@ def _simple_singular(h, out, inst, redo, groups, tol, symmetry, threads=None):
     if not cand.any():
         return cand
     X = out["x"][inst]
-    st = track_adaptive(h, X, (0.0, 0.0), active=cand, start_high=True, track=False, threads=threads)
-    simple = cand & (st.code == _REACHED) & (st.newton_step <= 64 * _DD_EPS * st.condition)
+    st, simple = _dd_simple(h, X, cand, threads)
     finite = (S == _SINGULAR) | (S == _SUCCESS)
     Z = np.where(simple[..., None], st.x, X)
     tol = np.where(simple, np.fmax(tol, 64 * _DD_EPS * st.condition), duplicate_tolerance(out["condition"][inst], tol))

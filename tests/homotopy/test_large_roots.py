@@ -144,7 +144,7 @@ def test_roots_refound_in_adaptive_precision_keep_their_scale_free_condition():
     # duplicate tolerance to 0.4 and merged 62 distinct roots into 13
     v = [f"v{i}" for i in range(5)]
     eqs = [" + ".join(f"{1e-3 ** k!r}*" + "*".join(v[(i + j) % 5] for j in range(k)) for i in range(5))
-           for k in range(1, 5)] + [f"{1e-15!r}*" + "*".join(v) + " - 1"]
+           for k in range(1, 5)] + [f"{1e-3 ** 5!r}*" + "*".join(v) + " - 1"]
     f = parse_system(eqs, ", ".join(v))          # (as text: exact coefficients, checked in adaptive precision)
     r = solve(f, seed=1, start_system="multihomogeneous")
     ok = r.is_success
