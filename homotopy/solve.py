@@ -887,6 +887,15 @@ def _deeper_endgames(tw, ew, h, xs, rs, E, wrong, ends, endgame, tracker, opts, 
     return got, steps, where
 
 
+def _with_images(symmetry, x, *same):
+    """The points ``x`` (N, P, n) with their images under ``symmetry`` (N, 2P, n), and each array
+    of ``same`` (N, P, ...) twice along the paths' axis, the images' copy second; all as given
+    when ``symmetry`` is None."""
+    if symmetry is None:
+        return (x,) + same
+    return (np.concatenate([x, symmetry(x)], axis=1),) + tuple(np.concatenate([a, a], axis=1) for a in same)
+
+
 def _dd_simple(h, x, mask, threads=None):
     """Newton at ``t = 0`` in double-double from the points ``x`` (N, P, n) where ``mask``
     (:func:`~homotopy.tracker.track_adaptive`, no tracking), and which of them it shows to be
@@ -929,9 +938,7 @@ def _resolve_clusters(h, x, E, wrong, ends, opts, quality, symmetry):
     # one frame; a mean and an image's differ at second order in the cluster's size (each is a
     # mean in the fixed chart, which the symmetry does not preserve): there below sqrt(duplicate_tol)
     # and within 10x of the image's nearest mean in the other frame (not another cycle's partner)
-    M, W, C, acc = E.x, E.winding, cand, np.fmax(tol, 64 * E.accuracy)
-    if symmetry is not None:
-        M, W, C, acc = (np.concatenate([a, b], axis=1) for a, b in ((M, symmetry(M)), (W, W), (C, C), (acc, acc)))
+    M, W, C, acc = _with_images(symmetry, E.x, E.winding, cand, np.fmax(tol, 64 * E.accuracy))
     clusters = []                                    # (instance, member indices) of the whole ones
     for i in np.nonzero(cand.any(axis=1))[0]:
         every = np.nonzero(C[i])[0]
@@ -956,9 +963,7 @@ def _resolve_clusters(h, x, E, wrong, ends, opts, quality, symmetry):
     # linear convergence until inside the cluster (no stop on a correction that does not shrink)
     xn, _, _, _ = refine(h, x, 0.0, iterations=_CLUSTER_NEWTON, mask=go, contraction=np.inf, threads=opts.threads)
     st, simple = _dd_simple(h, xn, go, opts.threads)
-    Z, sep = st.x, np.fmax(tol, 64 * _DD_EPS * st.condition)
-    if symmetry is not None:
-        Z, sep, simple = (np.concatenate([a, b], axis=1) for a, b in ((Z, symmetry(Z)), (sep, sep), (simple, simple)))
+    Z, sep, simple = _with_images(symmetry, st.x, np.fmax(tol, 64 * _DD_EPS * st.condition), simple)
     A = _chart_patches(h)
     Zc = to_chart(Z, groups, A)
     for i, grp in clusters:
@@ -1236,10 +1241,7 @@ def _simple_singular(h, out, inst, redo, groups, tol, symmetry, threads=None):
     finite = (S == _SINGULAR) | (S == _SUCCESS)
     Z = np.where(simple[..., None], st.x, X)
     tol = np.where(simple, np.fmax(tol, 64 * _DD_EPS * st.condition), duplicate_tolerance(out["condition"][inst], tol))
-    Z2, f2, t2 = Z, finite, tol
-    if symmetry is not None:
-        Z2 = np.concatenate([Z, symmetry(Z)], axis=1)
-        f2, t2 = np.concatenate([finite, finite], axis=1), np.concatenate([tol, tol], axis=1)
+    Z2, f2, t2 = _with_images(symmetry, Z, finite, tol)
     alone = np.zeros_like(cand)
     for i in np.nonzero(simple.any(axis=1))[0]:
         p = np.nonzero(simple[i])[0]
@@ -1257,10 +1259,7 @@ def _found_again(old, new, groups, tol, symmetry):
     ``sqrt(tol)``).  Paths are not compared one by one: a fresh gamma sends a start point to
     another root, but a singular limit with its whole cycle is a property of the system."""
     def ends(d):
-        X, S, W = d["x"], d["status"], d["winding"]
-        if symmetry is not None:
-            X = np.concatenate([X, symmetry(X)], axis=1)
-            S, W = np.concatenate([S, S], axis=1), np.concatenate([W, W], axis=1)
+        X, S, W = _with_images(symmetry, d["x"], d["status"], d["winding"])
         return X, S == _SINGULAR, W
     cand = old["status"] == _SINGULAR
     out = np.zeros_like(cand)
@@ -1309,11 +1308,7 @@ def _jumps(out, groups, options, symmetry):
     succ = out["status"] == _SUCCESS
     X, cond = out["x"], out["condition"]
     P = X.shape[1]
-    tol = duplicate_tolerance(cond, options.duplicate_tol)
-    if symmetry is not None:
-        X = np.concatenate([X, symmetry(X)], axis=1)
-        succ = np.concatenate([succ, succ], axis=1)
-        tol = np.concatenate([tol, tol], axis=1)
+    X, succ, tol = _with_images(symmetry, X, succ, duplicate_tolerance(cond, options.duplicate_tol))
     involved, nj = find_jumps(X, succ, groups, tol)
     if symmetry is not None:
         involved = involved[:, :P] | involved[:, P:]
