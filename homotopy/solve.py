@@ -583,7 +583,8 @@ def _finite_beyond_waypoints(tw, h, st, inf, last, wps, tracker, opts, quality, 
         xn, resn, condn, stpn = refine(h, x_last, 0.0, iterations=_BEYOND_ITERATIONS, mask=deep,
                                        contraction=np.inf, threads=th)
         with np.errstate(invalid="ignore"):
-            near = deep & (stpn <= 1e-11) & _where_it_can_end(h, x_last, xn, condn, np.abs(wps[last]))
+            near = deep & (stpn <= 1e-11)
+        near[near] = _where_it_can_end(h, x_last[near], xn[near], condn[near], np.abs(wps[last[near]]))
         if near.any():
             near[near] = _finite_root(chart, infinity, xn[near], resn[near], condn[near], stpn[near], opts)[0]
         if near.any() and not _past(deadline):
@@ -602,9 +603,9 @@ def _finite_beyond_waypoints(tw, h, st, inf, last, wps, tracker, opts, quality, 
         ok, xr, rr, rc = _finite_root(chart, infinity, x[cand], res[cand], cond[cand], step[cand], opts)
         hit[cand] = ok
         x[hit], res[hit], cond[hit] = xr[ok], rr[ok], rc[ok]
-        _, _, cz, _ = refine(h, x, 0.0, iterations=0, mask=hit, threads=th)      # (Newton in the chart
-        with np.errstate(invalid="ignore"):     # can carry a point near infinity off to another root)
-            hit &= _where_it_can_end(h, x_last, x, cz, np.abs(wps[last]))
+        # (Newton in the chart can carry a point near infinity off to another path's root)
+        _, _, cz, _ = refine(h, x, 0.0, iterations=0, mask=hit, threads=th)
+        hit[hit] = _where_it_can_end(h, x_last[hit], x[hit], cz[hit], np.abs(wps[last[hit]]))
     return hit, x, res, cond, steps
 
 
@@ -612,8 +613,10 @@ def _where_it_can_end(h, x, z, cond, t):
     """Whether a path at ``x`` at ``t`` can end at the simple root ``z`` (condition ``cond`` at the
     unit-norm point) at ``t = 0``: such a path is within about ``t ||H_x(z)^-1|| ||H_t(z)|| <= t
     cond`` of it (to first order; target and start of unit coefficient norm), so not where their
-    projective distance exceeds 64 times that.  Arrays (N, P, n) and (N, P)."""
-    return projective_distance(x, z, h.groups) <= 64 * cond * t
+    projective distance exceeds 64 times that.  Arrays (..., n) and (...), for the paths judged
+    only (the points of the others may be zero)."""
+    with np.errstate(invalid="ignore"):
+        return projective_distance(x, z, h.groups) <= 64 * cond * t
 
 
 def _classify_limits(h, E, eg, ends, opts, infinity, quality, chart, principal_tol=_PRINCIPAL_TOL):
