@@ -80,7 +80,7 @@ from homotopy.tracker import FAST, FivePointPlan, cheirality, endpoint_report, n
 from homotopy.start import StartSystem, linear_product_start_system, normalize_to_patches, _expand_products
 
 from . import coplanarity, quaternion as quat, solutions as sol
-from .rays import RayPairs, _finite_real, _is_unit, _unit_rays, synthetic_scene
+from .rays import RayPairs, _finite_real, _is_unit, _surely_unit, _unit_rays, synthetic_scene
 
 __all__ = ["five_point_system", "bq_system", "solve_five_point", "solve_five_point_batch",
            "FivePointResult", "MODES", "MAX_DIGITS"]
@@ -252,8 +252,8 @@ def _as_ray_arrays(left, right):
     """
     if (type(left) is np.ndarray and type(right) is np.ndarray and left.shape == right.shape == (5, 3)
             and left.dtype == right.dtype == np.float64):
-        X = np.stack((left, right))         # a copy: the caller's arrays are not aliased
-        if _is_unit(X).all():               # the common case, kept bit for bit as RayPairs keeps them
+        if _surely_unit(left, right):       # the common case, kept bit for bit as RayPairs keeps them
+            X = np.array((left, right))     # a copy: the caller's arrays are not aliased
             return X[:1], X[1:], False
     if isinstance(left, RayPairs) and right is None:
         rays = _check_rays(left)
@@ -922,17 +922,21 @@ def _parameter_chunk(L, Rr, p, rng, options, seed, certify, digits, real_tol):
     clean = st.clean
     N, P = st.code.shape
     every = bool(clean.all())
-    idx = slice(None) if every else np.nonzero(clean)[0]
+    idx = None if every else np.nonzero(clean)[0]
+
+    def pick(a):        # the clean instances' rows (no indexing when every one is clean)
+        return a if every else a[idx]
+
     k = N if every else len(idx)
     results = []
     if k:
         zero = np.zeros(k, dtype=np.int64)
-        out = dict(x=st.x[idx], status=None, residual=st.residual[idx], condition=st.condition[idx],
+        out = dict(x=pick(st.x), status=None, residual=pick(st.residual), condition=pick(st.condition),
                    jumps_detected=zero, jumps_repaired=zero, first_pass_distinct=np.full(k, P, dtype=np.int64),
-                   work=(st.accepted[idx] + st.rejected[idx]).sum(axis=1, dtype=np.int64))
-        report = (st.z[idx], st.is_real[idx], st.observables[idx], st.E[idx], st.positive[idx])
-        results = _classify(out, L[idx], Rr[idx], "parameter", seed, certify, digits, real_tol,
-                            None if p is None else p[idx], True, report)
+                   work=pick(st.accepted + st.rejected).sum(axis=1, dtype=np.int64))
+        report = (pick(st.z), pick(st.is_real), pick(st.observables), pick(st.E), pick(st.positive))
+        results = _classify(out, pick(L), pick(Rr), "parameter", seed, certify, digits, real_tol,
+                            None if p is None else pick(p), True, report)
         t2 = time.perf_counter()
         set_up, _, rest = st.seconds / N     # the compiled call's own split; its glue counts as tracking
         for r in results:
@@ -1154,9 +1158,9 @@ def _classify(out, L, Rr, mode, seed, certify, digits, real_tol, p, symmetric, r
             pf = partner[i][sel]
             dual = np.where((pf >= 0) & finite[i][np.maximum(pf, 0)], idx[np.maximum(pf, 0)], -1)
         res = FivePointResult(
-            q=q[i][sel], d=d[i][sel], R=Rm[i][sel], b=bv[i][sel], E=E[i][sel], is_real=is_real[i][sel],
-            is_positive=is_pos[i][sel], is_singular=no_singular.copy() if all_ok else singular[i][sel],
-            dual_index=dual, residual=resid[i][sel], condition=cond[i][sel],
+            q=q[i, sel], d=d[i, sel], R=Rm[i, sel], b=bv[i, sel], E=E[i, sel], is_real=is_real[i, sel],
+            is_positive=is_pos[i, sel], is_singular=no_singular.copy() if all_ok else singular[i, sel],
+            dual_index=dual, residual=resid[i, sel], condition=cond[i, sel],
             path_status=list(names) if all_ok else [_NAMES[v] for v in status[i].tolist()],
             n_paths=P, n_at_infinity=int(n_inf[i]), n_failed=int(n_failed[i]),
             jumps_detected=jd[i] * factor, jumps_repaired=jr[i] * factor, mode=mode, seed=seed,
@@ -1165,9 +1169,9 @@ def _classify(out, L, Rr, mode, seed, certify, digits, real_tol, p, symmetric, r
             if Xfull is None:
                 Xfull = np.concatenate([out["x"], _swap(out["x"])], axis=1) if symmetric else out["x"]
             if certify:
-                _certify(res, Xfull[i][sel], p[i])
+                _certify(res, Xfull[i, sel], p[i])
             if digits is not None:
-                _polish(res, Xfull[i][sel], p[i], digits)
+                _polish(res, Xfull[i, sel], p[i], digits)
         results.append(res)
     return results
 

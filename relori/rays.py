@@ -87,6 +87,19 @@ def _is_unit(a: np.ndarray) -> np.ndarray:
         return np.abs(np.einsum("...i,...i->...", a, a) - 1.0) <= _UNIT_TOL
 
 
+def _surely_unit(*rays: np.ndarray) -> bool:
+    """Whether every ray (rows of the (k, 3) arrays) is unit to half of :data:`_UNIT_TOL`,
+    in plain floating point: a sufficient test for :func:`_is_unit` without its numpy calls
+    (two orders of summing three squares differ by a few ulp, far less than the margin), for
+    the five-point solver's one-instance path.  NaN fails it."""
+    tol = 0.5 * _UNIT_TOL
+    for a in rays:
+        for x, y, z in a.tolist():
+            if not abs(x * x + y * y + z * z - 1.0) <= tol:
+                return False
+    return True
+
+
 def _unit_rays(a: np.ndarray, unit: np.ndarray = None) -> np.ndarray:
     """Finite non-zero rays (last axis, any leading shape) scaled to unit length.
 

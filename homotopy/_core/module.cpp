@@ -213,20 +213,30 @@ struct CheckpointJobs final : hc::JobSource {
     bool more_may_follow() const override { return true; }
 };
 
+// How many workers, and how many lanes each, for n_jobs paths on up to `threads` threads.
+// Lanes as wide as the vectors, two (one 128-bit vector per complex component) or, with
+// 256-bit vectors, four, when every lane gets four paths or more; two otherwise, since a
+// path's lane-mates in a four-lane vector only pay while they have paths to run.  A worker
+// per five paths at most: the ten paths of one five-point instance take 0.79 of their
+// one-worker time on two workers of two lanes (0.88 with four lanes; median ratio over
+// 1,500 instances measured interleaved, 2 cores), but on fewer paths the second thread's
+// wake-up and the wait for its last path cost more than it saves.
+struct Spread {
+    int workers, lanes;
+};
+Spread spread(int n_jobs, int threads) {
+    const int workers = std::max(1, std::min(threads, n_jobs / 5));
+    const int wide = HC_WIDE ? 4 : 2;
+    return {workers, n_jobs >= 4 * wide * workers ? wide : 2};
+}
+
 // (the caller has released the GIL)
 void run_jobs_parallel(const hc::Program& P, const hc::Settings& s, std::vector<hc::Job>& jobs, int threads) {
     std::atomic<size_t> counter{0};
-    const int n_jobs = static_cast<int>(jobs.size());
-    // a worker per eight paths at most: a second thread pays off on a long batch, but for a
-    // few short paths its wake-up and the wait for its last lane cost more than it saves (the
-    // ten paths of one five-point instance run faster on one core, the more so when other
-    // libraries' idle threads occupy the other); lanes as wide as the vectors: two (one
-    // 128-bit vector per complex component) or, with 256-bit vectors, four
-    const int workers = std::max(1, std::min(threads, n_jobs / 8));
-    const int lanes = HC_WIDE ? 4 : 2;
-    hc::Pool::run(workers, [&](int) {
+    const Spread w = spread(static_cast<int>(jobs.size()), threads);
+    hc::Pool::run(w.workers, [&](int) {
         SharedJobs src(jobs, counter);
-        hc::run_jobs(P, s, src, lanes);
+        hc::run_jobs(P, s, src, w.lanes);
     });
 }
 
@@ -375,10 +385,10 @@ void track_impl(const hc::Program& P, In<cplx> a, In<cplx> delta, Buf<cplx> x, I
     if (checkpoint) {
         nb::gil_scoped_release release;
         std::atomic<size_t> counter{0};
-        const int workers = std::max(1, std::min(threads, static_cast<int>(jobs.size()) / 8));
-        hc::Pool::run(workers, [&](int) {
+        const Spread w = spread(static_cast<int>(jobs.size()), threads);
+        hc::Pool::run(w.workers, [&](int) {
             CheckpointJobs src(jobs, sequels, path, cp, n, counter);
-            hc::run_jobs(P, s, src, HC_WIDE ? 4 : 2);
+            hc::run_jobs(P, s, src, w.lanes);
         });
     } else {
         run_parallel(P, s, jobs, threads);

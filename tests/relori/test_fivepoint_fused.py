@@ -100,3 +100,27 @@ def test_plan_checks_its_input():
         FivePointPlan(*args, fp._SWAP + 1, fp._GROUP_OF, fp._observables(), 1e-8)
     empty = plan.run(np.zeros((0, 5, 3)), np.zeros((0, 5, 3)))
     assert empty.x.shape == (0, 10, 8) and empty.clean.shape == (0,)
+
+
+def test_one_instance_gives_the_same_numbers_on_one_or_two_workers():
+    """A single instance's ten paths go to two workers of two lanes when two threads are
+    allowed, a batch's to four-lane workers: every path's result is its own (lane, thread
+    and batch independent), so the numbers are the same bits."""
+    rays = [random_rays(5, rng=70 + k) for k in range(6)]
+    L = np.stack([r.left for r in rays])
+    R = np.stack([r.right for r in rays])
+    batch = solve_five_point_batch(L, R, seed=4, threads=2)
+    for k, r in enumerate(rays):
+        one = solve_five_point(r, seed=4, threads=1)
+        _same(one, solve_five_point(r, seed=4, threads=2))
+        _same(one, batch[k])
+
+
+def test_unit_rays_are_solved_as_given():
+    """The one-instance fast path keeps unit rays bit for bit, as RayPairs does, and copies them."""
+    s = synthetic_scene(5, rng=8)
+    L, R = s.rays.left.copy(), s.rays.right.copy()
+    Lu, Ru, batched = fp._as_ray_arrays(L, R)
+    assert not batched and np.array_equal(Lu[0], L) and np.array_equal(Ru[0], R)
+    assert not np.shares_memory(Lu, L) and not np.shares_memory(Ru, R)
+    _same(solve_five_point(L, R, seed=1), solve_five_point(s.rays, seed=1))

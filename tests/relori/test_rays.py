@@ -306,3 +306,20 @@ def test_random_rays():
     assert abs(np.mean(np.sum(rays.left * rays.right, axis=1))) < 0.05
     with pytest.raises(ValueError, match="n must be an int >= 1"):
         random_rays(0)
+
+
+def test_surely_unit_is_a_sufficient_test_of_is_unit():
+    """The five-point solver's one-instance test (plain floats, half the tolerance) never
+    keeps a ray that :func:`_is_unit` would rescale; rays a few ulp off unit pass both."""
+    from relori.rays import _UNIT_TOL, _is_unit, _surely_unit
+    rng = np.random.default_rng(11)
+    v = rng.normal(size=(20000, 3))
+    unit = v / np.linalg.norm(v, axis=1, keepdims=True)
+    # off unit length by up to twice the tolerance, so that both answers occur
+    off = unit * (1.0 + rng.uniform(-2, 2, size=(20000, 1)) * _UNIT_TOL)
+    for rays in (unit, off):
+        surely = np.array([_surely_unit(r[None]) for r in rays])
+        assert not (surely & ~_is_unit(rays)).any()
+    assert np.mean([_surely_unit(r[None]) for r in unit]) > 0.99
+    assert not _surely_unit(np.array([[np.nan, 0.0, 1.0]])) and not _surely_unit(np.zeros((1, 3)))
+    assert not _surely_unit(unit[:4], 2 * unit[4:5])
