@@ -28,9 +28,27 @@ Modules, in pipeline order: :mod:`relori.quaternion`, :mod:`relori.rays`,
 from . import coplanarity, quaternion, solutions
 from .rays import RayPairs, Scene, from_pixels, random_rays, synthetic_scene
 from .fivepoint import FivePointResult, bq_system, five_point_system, solve_five_point, solve_five_point_batch
-from .iterative import IterationOptions, OrientationResult, global_search, refine
-from .estimate import EstimateResult, relative_orientation
-from .robust import estimate_relative_pose, robust_orientation
+
+#: Names of the later stages, imported on first use (PEP 562): a five-point solve needs none
+#: of their modules, whose import costs about a sixth of a fresh process's first solve.
+_LATER = {"IterationOptions": "iterative", "OrientationResult": "iterative", "global_search": "iterative",
+          "refine": "iterative", "EstimateResult": "estimate", "relative_orientation": "estimate",
+          "estimate_relative_pose": "robust", "robust_orientation": "robust"}
+
+
+def __getattr__(name):
+    if name in _LATER:
+        import importlib  # noqa: PLC0415
+
+        value = getattr(importlib.import_module(f".{_LATER[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LATER))
+
 
 __all__ = [
     "quaternion", "coplanarity", "solutions",
