@@ -66,6 +66,7 @@ from fractions import Fraction
 import numpy as np
 
 from .result import STATUS_CODES, PathStatus
+from .simple_roots import chart_simple
 from .tracker import DD_UNIT_ROUNDOFF, DEFAULT, TrackCode, TrackerOptions, coincidences, track_adaptive
 
 __all__ = ["PrecisionOptions", "escalate", "homotopy_coefficients", "geometric_waypoints"]
@@ -336,7 +337,12 @@ def escalate(h, out: dict, target=None, options: PrecisionOptions = PrecisionOpt
         coordinate vanishes (``x = 1e-40`` on the line ``x = 0`` of ``x (x - 1),
         x (y - 1)``) has a tiny absolute residual and error bound, but is no root
         at its own scale (relative residual 1); a root's rounded end point has a
-        relative residual of a few eps times the degree.
+        relative residual of a few eps times the degree.  An end point that stays in
+        double precision must moreover be a simple root by the chart's own evidence
+        (:func:`~homotopy.simple_roots.chart_simple`: a scale-free condition within
+        :data:`~homotopy.simple_roots.SIMPLE_CONDITION`, Newton settled in the chart),
+        since the unit-norm accuracy and Newton floor above pass a point near a
+        multiple root of large modulus.
 
     Returns
     -------
@@ -423,6 +429,13 @@ def escalate(h, out: dict, target=None, options: PrecisionOptions = PrecisionOpt
         rr, rc = chart.scaled_quality(r.x[ok])
         condition[ok] = rc
         ok[ok] = rr <= options.residual_tol
+        # an end in double is a simple root only by the chart's own evidence (the Newton floor and
+        # the accuracy above are unit-norm figures, which a root of large modulus shrinks and
+        # inflates): (x - 1e5)**2 (x + 1) had an end 4e-8 from its double root, condition 8e7,
+        # taken for a simple one
+        dbl = ok & (r.bits <= 53)
+        if dbl.any():
+            ok[dbl] = chart_simple(chart, r.x[dbl], options.residual_tol)[0]
     # a re-tracked end point on top of another non-singular one is a path jump: refused
     others = (out["status"] == _SUCCESS) & ~need
     pts = np.where(ok[..., None], r.x, out["x"])

@@ -59,6 +59,7 @@ from .homotopy import MODES, StraightLineHomotopy, WorkingSystem, homogenize, ra
 from .jumps import duplicate_clusters, duplicate_tolerance, find_jumps, projective_distance
 from .precision import PrecisionOptions, escalate
 from .result import STATUS_CODES, PathStatus, SolveResult
+from .simple_roots import SIMPLE_CONDITION, chart_simple
 from .start import linear_product_homotopy, normalize_to_patches, total_degree_start_system
 from .system import PolynomialSystem
 from .tracker import (CONSERVATIVE, DEFAULT, FAST, TrackCode, TrackerOptions, TrackState, refine,
@@ -413,19 +414,18 @@ def _nonsingular(res, cond, step, opts):
             & (step <= np.maximum(1e-11, 64 * _EPS * cond)))
 
 
-def _chart_nonsingular(chart, x, step, cond, opts):
+def _chart_nonsingular(chart, x, step, cond, opts, cap=None):
     """:func:`_nonsingular` with the residual and condition free of the variables' scale (an end
     that only the unit-norm homogeneous representative makes look ill-conditioned, like the roots
-    of a Wilkinson polynomial), after Newton in the chart
-    (:meth:`~homotopy.homotopy.WorkingSystem.chart_newton`), where Newton has settled
-    (:func:`_settled`): (ok, refined points, relative residual, relative condition) for points
-    (k, n)."""
-    xr = chart.chart_newton(x)
-    rr, rc = chart.scaled_quality(xr)
-    ok = (rr <= opts.residual_tol) & (rc <= opts.singular_condition) & \
-        (step <= np.maximum(1e-11, 64 * _EPS * np.fmin(cond, rc)))
-    if ok.any():                        # (a point near a multiple root passes the tests above)
-        ok[ok] = _settled(chart, xr[ok], rc[ok])
+    of a Wilkinson polynomial): :func:`~homotopy.simple_roots.chart_simple` (after Newton in the
+    chart, where Newton has settled) and the first pass's Newton step within ``64 eps cond`` or
+    1e-11: (ok, refined points, relative residual, relative condition) for points (k, n).
+    ``cap``: the largest scale-free condition accepted (default ``opts.singular_condition``: for
+    an endgame's winding-1 limit, and for an end at ``t = 0`` that no other path shares, see
+    :func:`_in_a_cluster`); :data:`~homotopy.simple_roots.SIMPLE_CONDITION` for an end that
+    neither vouches for (:func:`_finite_root`)."""
+    ok, xr, rr, rc = chart_simple(chart, x, opts.residual_tol, opts.singular_condition if cap is None else cap)
+    ok &= step <= np.maximum(1e-11, 64 * _EPS * np.fmin(cond, rc))
     return ok, xr, rr, rc
 
 
@@ -436,7 +436,8 @@ _BEYOND_ITERATIONS = 24
 def _finite_root(chart, infinity, x, res, cond, step, opts):
     """Which points (k, n) at ``t = 0`` are finite non-singular roots, whatever their scale.
 
-    In the chart: :func:`_chart_nonsingular` with a condition of at most :data:`_SIMPLE_CONDITION`,
+    In the chart: :func:`_chart_nonsingular` with a condition of at most
+    :data:`~homotopy.simple_roots.SIMPLE_CONDITION`,
     on the points that are roots to half the digits at
     their own scale with a scale-free condition within ``singular_condition`` before Newton in
     the chart (Newton there runs a point near infinity off towards overflow, slowly), and whose
@@ -450,21 +451,11 @@ def _finite_root(chart, infinity, x, res, cond, step, opts):
     ``cond``, ``step`` of its refinement) and ``|h| / ||x||`` at least ``at_infinity_tol``.
     Returns (ok, points, residual, condition): chart-refined with the scale-free residual and
     condition where the chart accepts, as given elsewhere."""
-    k = len(x)
-    m = infinity(x)
     xr = np.array(x, dtype=np.complex128, copy=True)
-    rr, rc = np.full(k, np.inf), np.full(k, np.inf)
-    ok = m >= _EPS ** 2
+    ok, m, rr, rc = _chart_root(chart, infinity, x, opts.singular_condition)
     i = np.nonzero(ok)[0]
     if len(i):
-        rr[i], rc[i] = chart.scaled_quality(x[i])
-        ok[i] = (rr[i] <= np.sqrt(_EPS)) & (rc[i] <= opts.singular_condition)
-        i = i[ok[i]]
-        ok[i] = _not_at_infinity(chart, x[i])              # (one evaluation, before Newton's four)
-        i = i[ok[i]]
-    if len(i):
-        ok[i], xi, rr_i, rc_i = _chart_nonsingular(chart, x[i], step[i], cond[i], opts)
-        ok[i] &= rc_i <= _SIMPLE_CONDITION
+        ok[i], xi, rr_i, rc_i = _chart_nonsingular(chart, x[i], step[i], cond[i], opts, SIMPLE_CONDITION)
         j = i[ok[i]]
         xr[j], rr[j], rc[j] = xi[ok[i]], rr_i[ok[i]], rc_i[ok[i]]
     with np.errstate(invalid="ignore"):
@@ -473,30 +464,25 @@ def _finite_root(chart, infinity, x, res, cond, step, opts):
     return ok | alt, xr, rr, rc
 
 
-#: Largest scale-free condition of an end that :func:`_finite_root` takes for a simple root in the
-#: chart.  A point ``d`` from a root of multiplicity ``k >= 2`` has a condition of at least about
-#: ``1 / d**(k - 1)`` and a Newton step of about ``d / k``, so it passes both this cap and
-#: :func:`_settled` (a step of at most ``64 eps cond``) only where ``d / 2 <= 64 eps / d`` and
-#: ``1 / d <= 1e6``, which no ``d`` satisfies: the unit-norm step test of
-#: :func:`_chart_nonsingular` alone (that Newton step is smaller by about ``|h| / ||x||`` at a root
-#: of large modulus) took an end 3.5e-7 (relative) from the double root of ``(x - 1e6)**2``,
-#: condition 5.7e6, for a simple root.
-_SIMPLE_CONDITION = 1e6
-
-
-def _settled(chart, x, rc):
-    """Whether one more Newton step in the chart moves chart-refined points (k, n) of scale-free
-    condition ``rc`` by at most ``64 eps rc`` (relative, in the variables): the attainable accuracy
-    of a simple root, which Newton has reached there.  Near a multiple root Newton converges only
-    linearly and its step stays at about the distance to the root over the multiplicity: an end
-    3.3e-7 (relative) from the double root of ``(x - 1e6)**2 (x + 1)``, scale-free condition
-    4.8e6, residual 4e-14, moves by 1.6e-7 where a simple root of that condition would move by at
-    most 6.8e-8."""
-    z = chart.to_original(x)
-    moved = chart.to_original(chart.chart_newton(x, iterations=1)) - z
-    with np.errstate(invalid="ignore", divide="ignore"):
-        change = np.abs(moved).max(axis=-1) / np.abs(z).max(axis=-1)
-    return change <= 64 * _EPS * np.maximum(rc, 1.0)
+def _chart_root(chart, infinity, x, cap=np.inf, residual=_PRINCIPAL_TOL):
+    """Which points (k, n) are finite roots at their own scale, simple or not: ``|h| / ||x||``
+    at least ``eps**2``, a relative residual (:meth:`~homotopy.homotopy.WorkingSystem.scaled_quality`)
+    within ``residual`` (default ``sqrt(eps)``) and a scale-free condition within ``cap``, and a
+    residual that depends on the homogenising coordinates (:func:`_not_at_infinity`; see
+    :func:`_finite_root`).
+    Returns (ok, measure, relative residual, relative condition), the last two inf where the
+    measure rules a point out."""
+    k = len(x)
+    m = infinity(x)
+    rr, rc = np.full(k, np.inf), np.full(k, np.inf)
+    ok = m >= _EPS ** 2
+    i = np.nonzero(ok)[0]
+    if len(i):
+        rr[i], rc[i] = chart.scaled_quality(x[i])
+        ok[i] = (rr[i] <= residual) & (rc[i] <= cap)
+        i = i[ok[i]]
+        ok[i] = _not_at_infinity(chart, x[i])              # (one evaluation, before Newton's four)
+    return ok, m, rr, rc
 
 
 def _not_at_infinity(chart, x):
@@ -774,6 +760,7 @@ def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None, ima
             hit[cand] = ok
             x[hit] = xr[ok]
             res[hit], cond[hit] = rr[ok], rc[ok]
+            hit &= ~_in_a_cluster(x, hit & (cond > SIMPLE_CONDITION), reached & active, cond, h.groups, opts)
             status[hit] = _SUCCESS
             winding[hit] = 1
             open_ &= ~hit
@@ -823,6 +810,27 @@ def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None, ima
     status[timed_out] = _TIME_LIMIT
     return dict(x=x, status=status, residual=res, condition=cond, winding=winding,
                 accepted=accepted, rejected=rejected, steps=steps, clean=np.zeros(N, dtype=bool))
+
+
+def _in_a_cluster(x, doubt, ends, cond, groups, opts):
+    """Of the chart-accepted ends ``doubt`` (N, P), whose scale-free condition ``cond`` exceeds
+    :data:`~homotopy.simple_roots.SIMPLE_CONDITION`, those that another end of ``ends`` (or of
+    ``doubt``) coincides with, within the duplicate tolerance of the doubted end
+    (``duplicate_tol`` or ``64 eps cond``).
+
+    Above that condition a point near a multiple root passes every local test in double
+    precision (:mod:`homotopy.simple_roots`): what tells a multiple root from a simple one there
+    is the number of paths that end at it (Morgan, Sommese and Wampler: a root of multiplicity
+    ``k`` takes ``k`` paths, in cycles whose winding numbers sum to ``k``).  A doubted end that
+    no other path shares is a simple root; one that another shares goes to the Cauchy endgame,
+    whose winding number decides (both paths of the double root of ``(x - 1e5)**2 (x + 1)``
+    reached ``t = 0`` within 4e-8 (relative) of each other and of the root, scale-free
+    conditions 5e7, and were taken for two simple roots)."""
+    if not doubt.any():
+        return doubt
+    tol = np.where(doubt, duplicate_tolerance(cond, opts.duplicate_tol), 0.0)
+    involved, _ = find_jumps(x, doubt | ends, groups, tol)
+    return doubt & involved
 
 
 def _deeper_endgames(tw, ew, h, xs, rs, E, wrong, ends, endgame, tracker, opts, infinity, quality, chart,
