@@ -550,10 +550,20 @@ def _finite_beyond_waypoints(tw, h, st, inf, last, wps, tracker, opts, quality, 
     total-degree homotopy to infinity, to its root (0.36, 0.086, ...): 6e9 times that bound
     away; the large roots above are within 0.9 times it).
 
-    Returns ``(hit, x, residual, condition, steps)``, all (N, P): the successes, their ends
-    (chart-refined, unit norm), their relative residuals and scale-free condition numbers
-    (where the chart could not judge an end, those of the unit-norm point), and the tracker
-    steps spent.
+    A path whose Newton limit (or end at ``t = 0``) is a finite root at its own scale that is not
+    taken for a simple one here (:func:`_chart_root`: a root to half the digits, not at
+    infinity, of any condition) may be on its way to a multiple root of large modulus: the
+    paths to the double root of ``(x - 1e6)**2 (x + 1)`` have ``|h| / ||x||`` decaying like
+    ``t**(1/2)`` down to ``t ~ 1e-12``, a steady valuation 1/2 on every waypoint, and then end at
+    ``|h| / ||x|| = 1e-6``.  Their Puiseux series in ``s = t**(1/2)`` converges on those
+    waypoints as well, so the Cauchy endgame (Morgan, Sommese and Wampler) from there gives the
+    limit and the winding number; such paths are returned for it, to be judged by their limits
+    (at infinity where the limit is).
+
+    Returns ``(hit, x, residual, condition, steps, endgame)``, all (N, P): the successes, their
+    ends (chart-refined, unit norm), their relative residuals and scale-free condition numbers
+    (where the chart could not judge an end, those of the unit-norm point), the tracker steps
+    spent, and the paths for the endgame.
     """
     N, P = inf.shape
     th = opts.threads
@@ -565,11 +575,17 @@ def _finite_beyond_waypoints(tw, h, st, inf, last, wps, tracker, opts, quality, 
     deep = inf & ~reached & (last >= 1)
     near = np.zeros((N, P), dtype=bool)
     x_last = np.take_along_axis(st.x_waypoints, last[..., None, None], axis=2)[:, :, 0]
+    newton = np.where(reached[..., None], x, 0.0)      # where Newton at t = 0 ends (reached: the end)
+    converged = inf & reached & np.isfinite(res)        # (the ones that Newton took somewhere finite)
     if deep.any():
         xn, resn, condn, stpn = refine(h, x_last, 0.0, iterations=_BEYOND_ITERATIONS, mask=deep,
                                        contraction=np.inf, threads=th)
         with np.errstate(invalid="ignore"):
             near = deep & (stpn <= 1e-11)
+        # (towards a root of multiplicity k Newton moves linearly, by (k - 1) / k a step: 24 steps
+        # take the triple root of (x - 1e6)**3 (x + 1) only to a correction of 6e-9)
+        converged |= deep & np.isfinite(stpn)
+        newton[converged & deep] = xn[converged & deep]
         near[near] = _where_it_can_end(h, x_last[near], xn[near], condn[near], np.abs(wps[last[near]]))
         if near.any():
             near[near] = _finite_root(chart, infinity, xn[near], resn[near], condn[near], stpn[near], opts)[0]
@@ -592,7 +608,14 @@ def _finite_beyond_waypoints(tw, h, st, inf, last, wps, tracker, opts, quality, 
         # (Newton in the chart can carry a point near infinity off to another path's root)
         _, _, cz, _ = refine(h, x, 0.0, iterations=0, mask=hit, threads=th)
         hit[hit] = _where_it_can_end(h, x_last[hit], x[hit], cz[hit], np.abs(wps[last[hit]]))
-    return hit, x, res, cond, steps
+    # a finite root that is not simple (or not resolved by double Newton): the endgame decides.
+    # Newton's linear approach leaves a point d from a k-fold root with a residual of about d**k:
+    # after 24 steps towards the triple root of (x - 1e6)**3 (x + 1), 2.6e-7; only points that are
+    # no roots at all (residual of order 1, eco-5's ends near infinity) are ruled out here
+    singular = converged & ~hit
+    if singular.any():
+        singular[singular] = _chart_root(chart, infinity, newton[singular], residual=_EPS ** 0.25)[0]
+    return hit, x, res, cond, steps, singular
 
 
 def _where_it_can_end(h, x, z, cond, t):
@@ -610,7 +633,14 @@ def _classify_limits(h, E, eg, ends, opts, infinity, quality, chart, principal_t
     arrays of ``ends`` (x, status, res, cond, winding) where there is a verdict; returns its mask.
 
     A converged winding-1 limit that is non-singular after Newton is a success; a limit with
-    ``|h| / |x|`` below ``at_infinity_tol`` is at infinity; another converged limit is a singular
+    ``|h| / |x|`` below ``at_infinity_tol`` is at infinity, unless (with ``chart``) it is a root at
+    its own scale (:func:`_chart_root`, and within its accuracy as below: the double root of
+    ``(x - 1e7)**2 (x + 1)`` has ``|h| / |x|`` just below 1e-7), and so is every limit whose
+    ``|h| / |x|`` is within 4 times its accuracy of 0 (at infinity to what the endgame resolves,
+    however good a root it looks in the chart: the endgame of lumped's paths to infinity,
+    called so by their valuations and taken there by their Newton limits, converged at
+    ``|h| / |x|`` of 3e-17 and 1.5e-16, accuracy 1e-16 and 4.9e-16, to points with a chart
+    condition of 20 to 170); another converged limit is a singular
     root only if it solves the system to the accuracy of the limit: with ``chart``, its residual
     is within what a point that close to a root can have
     (:meth:`~homotopy.homotopy.WorkingSystem.root_excess`, with the agreement of the endgame's
@@ -646,7 +676,14 @@ def _classify_limits(h, E, eg, ends, opts, infinity, quality, chart, principal_t
         excess[ok_e] = chart.root_excess(xe[ok_e], np.maximum(E.accuracy[ok_e], 64 * _EPS))
     lim_inf = np.zeros((N, P), dtype=bool)
     if infinity is not None:
-        lim_inf = ok_e & ~nons & (infinity(xe) < opts.at_infinity_tol)
+        with np.errstate(invalid="ignore"):
+            m_e = infinity(xe)
+            unresolved = ok_e & (m_e <= 4 * np.maximum(E.accuracy, _EPS))   # h is 0 to the limit's accuracy
+        nons &= ~unresolved
+        lim_inf = ok_e & ~nons & (m_e < opts.at_infinity_tol)
+        if chart is not None and lim_inf.any():   # a root at its own scale is finite, however large
+            lim_inf[lim_inf] = ~(_chart_root(chart, infinity, xe[lim_inf])[0] & (excess[lim_inf] <= 1.0))
+        lim_inf |= unresolved
     if chart is not None:
         sol = excess <= 1.0
     else:
@@ -722,6 +759,7 @@ def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None, ima
     status[good] = _SUCCESS
     winding = good.astype(np.int64)
     open_ = active & ~good                      # paths without a verdict yet
+    maybe = np.zeros((N, P), dtype=bool)        # at infinity by the valuation, a finite root by Newton
     if checkpoint:
         reached1 = active & (reached | (st.segment >= 1))    # made it to t_e
         x_last = np.take_along_axis(st.x_waypoints, last[..., None, None], axis=2)[:, :, 0]
@@ -729,11 +767,14 @@ def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None, ima
         status[inf] = _AT_INFINITY
         open_ &= ~inf
         if chart is not None and inf.any():     # roots of large modulus, beyond the waypoints
-            big, xb, rb, cb, sb = _finite_beyond_waypoints(tw, h, st, inf, last, wps, tracker, opts, quality, chart,
-                                                           infinity, deadline)
+            big, xb, rb, cb, sb, maybe = _finite_beyond_waypoints(tw, h, st, inf, last, wps, tracker, opts, quality,
+                                                                  chart, infinity, deadline)
             x[big], res[big], cond[big] = xb[big], rb[big], cb[big]
             status[big], winding[big] = _SUCCESS, 1
             steps = steps + sb
+            # at infinity unless the endgame finds a finite limit (a multiple root of large modulus)
+            open_ |= maybe
+            x_inf = np.array(x, copy=True)
         k0, r0 = endgame_start(last, endgame)
         x_te = np.take_along_axis(st.x_waypoints, k0[..., None, None], axis=2)[:, :, 0]
         x_first = st.x_waypoints[:, :, 1]
@@ -743,11 +784,13 @@ def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None, ima
     # 2. an end that is non-singular in the variables' own scale: a refined one at t = 0, or,
     #    from the last waypoint, one where the tracker stalled close to t = 0 (at the rounding
     #    floor of an ill-conditioned unit-norm representative): Newton at t = 0 from there
+    #    (not the paths at infinity whose Newton limit is a root: _finite_beyond_waypoints judged
+    #    their ends, and only their endgame limits can make them finite)
     if chart is not None:
-        cand = open_ & reached & np.isfinite(res)
+        cand = open_ & ~maybe & reached & np.isfinite(res)
         step0 = np.where(reached, st.newton_step, np.inf)
         if checkpoint:
-            deep = open_ & ~reached & (last > k0)
+            deep = open_ & ~maybe & ~reached & (last > k0)
             if deep.any():
                 xd, resd, condd, stpd = refine(h, x_last, 0.0, iterations=opts.refine_iterations, mask=deep,
                                                quality=quality, threads=th)
@@ -797,6 +840,10 @@ def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None, ima
             ctx = {k: np.where(upd[..., None] if k == "x" else upd, where[k], v) for k, v in ctx.items()}
         open_ &= ~done
         eg &= ~done & (rs < te)           # deep starts that did not converge: again from t_e
+    if maybe.any():                       # no finite limit: at infinity, as the valuation said
+        back = maybe & open_
+        ends["x"][back] = x_inf[back]
+        open_ &= ~back
     if ctx is not None:
         steps = steps + _verify_cycles(tw, ew, h, ends, ctx, active, cycles, endgame, tracker, opts, infinity,
                                        quality, chart, deadline)
