@@ -379,8 +379,9 @@ class WorkingSystem:
         """Gauss-Newton on the system and the hyperplane through ``p = z + offset ||z|| v``
         normal to ``v``, from ``p`` (chart points Z0 (k, n), unit directions v (k, n')): whether it
         ends at a solution on that hyperplane (relative residual at its own scale, or, away
-        from the origin of the chart, at the unit-norm representative, below 1e-11), at least
-        ``offset ||z|| / 2`` from ``z``."""
+        from the origin of the chart, at the unit-norm representative, below 1e-11, the latter
+        with a relative residual within ``sqrt(eps)`` where coordinates zero to rounding count
+        at that level), at least ``offset ||z|| / 2`` from ``z``."""
         keep = self._free
         u0 = Z0[:, keep]
         size = np.linalg.norm(u0, axis=-1)
@@ -425,8 +426,15 @@ class WorkingSystem:
         F, _, S, _ = self._chart_system(Z)
         rr = (np.abs(F) / S).max(axis=-1, initial=0.0)
         rh = self._unit_norm_residual(Z, F)
+        # the unit-norm residual is not free of the variables' scale: a point far out in the chart
+        # has a tiny one (the slice point 1e4 from the double root of (x - 1e6)**2, y = 1 has
+        # 1e-16, and a relative residual of 2.5e-5); it counts only where the relative residual
+        # with the coordinates that are zero to rounding counted at that level (floor) is within
+        # half the digits too (on the lines of x y = 0 it is at the rounding level)
+        rf = (np.abs(F) / self._chart_system(Z, floor=True)[2]).max(axis=-1, initial=0.0)
         moved = np.linalg.norm(Z[:, keep] - u0, axis=-1) >= 0.5 * offset * size
-        return moved & (((rr <= 1e-11) & np.isfinite(rr)) | ((rh <= 1e-11) & np.isfinite(rh)))
+        return moved & (((rr <= 1e-11) & np.isfinite(rr))
+                        | ((rh <= 1e-11) & np.isfinite(rh) & (rf <= np.sqrt(_EPS))))
 
     def _unit_norm_residual(self, Z, F):
         """``max_k |F_k| / ||c_k||`` at the unit-norm representative of chart points Z (k, n)
@@ -475,11 +483,12 @@ class WorkingSystem:
         Z[~finite] = 1.0
         return Z, finite
 
-    def _chart_system(self, Z, scales=True):
+    def _chart_system(self, Z, scales=True, floor=False):
         """At chart points Z (k, n): values F (k, m), the square chart Jacobian (k, m + p, n')
         with a row ``conj(z_g)`` per projective group, the term scales S (k, m) and the column
         scales (k, n') (the norm of each column's affine group, 1 for projective groups); S is
-        None when ``scales`` is False."""
+        None when ``scales`` is False.  ``floor``: every coordinate counts in S at least at eps
+        times its group's norm (below that it is zero to rounding), not only those exactly 0."""
         s = self.system
         F, J = s.evaluate_and_jacobian(Z)
         cols = np.ones((len(Z), self.n))
@@ -500,7 +509,7 @@ class WorkingSystem:
             # count at that size (an equation all of whose terms vanish there, like x (x - 1)
             # at x = 0 on a solution curve, keeps a finite scale and Jacobian row)
             A = np.abs(Z)
-            A = np.where(A > 0, A, np.finfo(float).eps * cols)
+            A = np.where(A > (np.finfo(float).eps * cols if floor else 0.0), A, np.finfo(float).eps * cols)
             S = np.zeros((len(Z), s.n_equations))
             np.add.at(S.T, s.term_equation, self._term_sizes(A).T)
             S = np.where(S > 0, S, 1.0)
