@@ -1,0 +1,97 @@
+"""A multiple root far from the origin is reported as a multiple root (issue 12).
+
+The target equations are scaled to unit coefficient norm, so the paths to a root of modulus R
+turn towards it only at small t.  The paths to the double root of (x - 1e6)^2 (x + 1) have
+|h| / ||x|| decaying like t^(1/2) on every valuation waypoint, as a path to infinity does, and
+Newton at t = 0 leaves a point near such a root with a condition of about 1 / sqrt(eps), where
+no local test in double precision tells it from a simple root.  Before the fix these roots were
+reported at infinity (every path, or one of the two), or as one or two simple roots (success) by
+the chart's rescue, the escalation and the jump repair.  A root of multiplicity k is determined to
+about eps^(1/k) (relative) by coefficients known to eps; the Cauchy endgame's limit is better,
+but the tolerances below follow from the multiplicity only.
+"""
+
+import numpy as np
+import pytest
+
+from homotopy import parse_system, solve
+from homotopy.result import PathStatus
+
+EPS = np.finfo(float).eps
+
+
+def _expanded(roots):
+    """The monic polynomial with these integer roots (with repetition), as text with exact
+    integer coefficients."""
+    c = [1]
+    for r in roots:                         # times (x - r); c[j] is the coefficient of x^j
+        c = [(c[j - 1] if j >= 1 else 0) - r * (c[j] if j < len(c) else 0) for j in range(len(c) + 1)]
+    return " + ".join(f"({c[j]})*x^{j}" for j in range(len(c)))
+
+
+def _univariate(s, k):
+    """(x - s)^k (x + 1), with its roots and multiplicities."""
+    return dict(equations=[_expanded([s] * k + [-1])], variables="x"), [([s], k), ([-1], 1)]
+
+
+CASES = {
+    "double-1e5": _univariate(10 ** 5, 2),
+    "double-1e6": _univariate(10 ** 6, 2),
+    "double-1e7": _univariate(10 ** 7, 2),
+    "triple-1e6": _univariate(10 ** 6, 3),
+    # two variables in one affine group, and in two
+    "plane-1e6": (dict(equations=["x^2 - 2000000*x + 1000000000000", "y - 1"], variables="x, y"),
+                  [([1e6, 1.0], 2)]),
+    "groups-1e6": (dict(equations=[_expanded([10 ** 6] * 2 + [-1]), "y - x"], variables="x, y", groups=["x", "y"]),
+                   [([1e6, 1e6], 2), ([-1.0, -1.0], 1)]),
+    # the large root in a projective group of three coordinates: (1e6 : 1e6 : 1)
+    "projective-1e6": (dict(equations=["x^3 - 1999999*x^2*z + 999998000000*x*z^2 + 1000000000000*z^3", "y - x"],
+                            variables="x, y, z", groups=[("x y z", True)]),
+                       [([1e6, 1e6, 1.0], 2), ([-1.0, -1.0, 1.0], 1)]),
+}
+
+SUCCESS, SINGULAR = PathStatus.SUCCESS, PathStatus.SINGULAR
+
+
+def _check(r, roots):
+    """Every path at a finite root, each root with as many paths as its multiplicity, simple roots
+    as successes and multiple ones as singular, within ``64 eps**(1/k)`` (relative) of the root."""
+    status = [p.status for p in r.paths]
+    assert r.n_at_infinity == 0 and r.n_failed == 0 and r.n_positive_dimensional == 0, status
+    assert r.n_paths == sum(k for _, k in roots)
+    Z = r.solutions_all
+    proj = [list(g) for g in r.projective_groups]
+    taken = np.zeros(r.n_paths, dtype=bool)
+    for root, k in roots:
+        w = np.array(root, dtype=complex)
+        d = np.empty(r.n_paths)
+        for i, z in enumerate(Z):
+            z = z.astype(complex)
+            for g in proj:                  # the representative of z closest to w
+                z[g] *= np.vdot(z[g], w[g]) / np.vdot(z[g], z[g])
+            d[i] = np.abs(z - w).max() / np.abs(w).max()
+        at = ~taken & (d <= 64 * EPS ** (1.0 / k))
+        assert at.sum() == k, (root, k, d, status)
+        assert all(status[i] is (SUCCESS if k == 1 else SINGULAR) for i in np.nonzero(at)[0]), (root, status)
+        taken |= at
+    labels = r.solution_labels()
+    assert sorted(r.multiplicities().tolist()) == sorted(k for _, k in roots), labels
+
+
+@pytest.mark.parametrize("start", ["total_degree", "multihomogeneous"])
+@pytest.mark.parametrize("name", list(CASES))
+def test_far_multiple_root_is_singular_with_its_multiplicity(name, start):
+    kw, roots = CASES[name]
+    f = parse_system(**kw)
+    for seed in (0, 5, 11):         # (x - 1e6)^2 (x + 1), multihomogeneous, seed 5: a false success before
+        _check(solve(f, seed=seed, start_system=start), roots)
+
+
+def test_the_probe_case_on_its_seeds():
+    # the adversarial probe's case: m-homogeneous, seed 5 (a success via the escalation, scale-free
+    # condition 9.7e7) and seeds 7 and 18 (likewise); total degree, every seed at infinity
+    kw, roots = CASES["double-1e6"]
+    f = parse_system(**kw)
+    for start, seeds in (("multihomogeneous", (5, 7, 18)), ("total_degree", (1, 2))):
+        for seed in seeds:
+            _check(solve(f, seed=seed, start_system=start), roots)
