@@ -59,6 +59,7 @@ from .homotopy import MODES, StraightLineHomotopy, WorkingSystem, homogenize, ra
 from .jumps import duplicate_clusters, duplicate_tolerance, find_jumps, projective_distance
 from .precision import PrecisionOptions, escalate
 from .result import STATUS_CODES, PathStatus, SolveResult
+from .simple_roots import SIMPLE_CONDITION, chart_simple
 from .start import linear_product_homotopy, normalize_to_patches, total_degree_start_system
 from .system import PolynomialSystem
 from .tracker import (CONSERVATIVE, DEFAULT, FAST, TrackCode, TrackerOptions, TrackState, refine,
@@ -413,19 +414,18 @@ def _nonsingular(res, cond, step, opts):
             & (step <= np.maximum(1e-11, 64 * _EPS * cond)))
 
 
-def _chart_nonsingular(chart, x, step, cond, opts):
+def _chart_nonsingular(chart, x, step, cond, opts, cap=None):
     """:func:`_nonsingular` with the residual and condition free of the variables' scale (an end
     that only the unit-norm homogeneous representative makes look ill-conditioned, like the roots
-    of a Wilkinson polynomial), after Newton in the chart
-    (:meth:`~homotopy.homotopy.WorkingSystem.chart_newton`), where Newton has settled
-    (:func:`_settled`): (ok, refined points, relative residual, relative condition) for points
-    (k, n)."""
-    xr = chart.chart_newton(x)
-    rr, rc = chart.scaled_quality(xr)
-    ok = (rr <= opts.residual_tol) & (rc <= opts.singular_condition) & \
-        (step <= np.maximum(1e-11, 64 * _EPS * np.fmin(cond, rc)))
-    if ok.any():                        # (a point near a multiple root passes the tests above)
-        ok[ok] = _settled(chart, xr[ok], rc[ok])
+    of a Wilkinson polynomial): :func:`~homotopy.simple_roots.chart_simple` (after Newton in the
+    chart, where Newton has settled) and the first pass's Newton step within ``64 eps cond`` or
+    1e-11: (ok, refined points, relative residual, relative condition) for points (k, n).
+    ``cap``: the largest scale-free condition accepted (default ``opts.singular_condition``: for
+    an endgame's winding-1 limit, and for an end at ``t = 0`` that no other path shares, see
+    :func:`_in_a_cluster`); :data:`~homotopy.simple_roots.SIMPLE_CONDITION` for an end that
+    neither vouches for (:func:`_finite_root`)."""
+    ok, xr, rr, rc = chart_simple(chart, x, opts.residual_tol, opts.singular_condition if cap is None else cap)
+    ok &= step <= np.maximum(1e-11, 64 * _EPS * np.fmin(cond, rc))
     return ok, xr, rr, rc
 
 
@@ -436,7 +436,8 @@ _BEYOND_ITERATIONS = 24
 def _finite_root(chart, infinity, x, res, cond, step, opts):
     """Which points (k, n) at ``t = 0`` are finite non-singular roots, whatever their scale.
 
-    In the chart: :func:`_chart_nonsingular` with a condition of at most :data:`_SIMPLE_CONDITION`,
+    In the chart: :func:`_chart_nonsingular` with a condition of at most
+    :data:`~homotopy.simple_roots.SIMPLE_CONDITION`,
     on the points that are roots to half the digits at
     their own scale with a scale-free condition within ``singular_condition`` before Newton in
     the chart (Newton there runs a point near infinity off towards overflow, slowly), and whose
@@ -450,21 +451,11 @@ def _finite_root(chart, infinity, x, res, cond, step, opts):
     ``cond``, ``step`` of its refinement) and ``|h| / ||x||`` at least ``at_infinity_tol``.
     Returns (ok, points, residual, condition): chart-refined with the scale-free residual and
     condition where the chart accepts, as given elsewhere."""
-    k = len(x)
-    m = infinity(x)
     xr = np.array(x, dtype=np.complex128, copy=True)
-    rr, rc = np.full(k, np.inf), np.full(k, np.inf)
-    ok = m >= _EPS ** 2
+    ok, m, rr, rc = _chart_root(chart, infinity, x, opts.singular_condition)
     i = np.nonzero(ok)[0]
     if len(i):
-        rr[i], rc[i] = chart.scaled_quality(x[i])
-        ok[i] = (rr[i] <= np.sqrt(_EPS)) & (rc[i] <= opts.singular_condition)
-        i = i[ok[i]]
-        ok[i] = _not_at_infinity(chart, x[i])              # (one evaluation, before Newton's four)
-        i = i[ok[i]]
-    if len(i):
-        ok[i], xi, rr_i, rc_i = _chart_nonsingular(chart, x[i], step[i], cond[i], opts)
-        ok[i] &= rc_i <= _SIMPLE_CONDITION
+        ok[i], xi, rr_i, rc_i = _chart_nonsingular(chart, x[i], step[i], cond[i], opts, SIMPLE_CONDITION)
         j = i[ok[i]]
         xr[j], rr[j], rc[j] = xi[ok[i]], rr_i[ok[i]], rc_i[ok[i]]
     with np.errstate(invalid="ignore"):
@@ -473,30 +464,25 @@ def _finite_root(chart, infinity, x, res, cond, step, opts):
     return ok | alt, xr, rr, rc
 
 
-#: Largest scale-free condition of an end that :func:`_finite_root` takes for a simple root in the
-#: chart.  A point ``d`` from a root of multiplicity ``k >= 2`` has a condition of at least about
-#: ``1 / d**(k - 1)`` and a Newton step of about ``d / k``, so it passes both this cap and
-#: :func:`_settled` (a step of at most ``64 eps cond``) only where ``d / 2 <= 64 eps / d`` and
-#: ``1 / d <= 1e6``, which no ``d`` satisfies: the unit-norm step test of
-#: :func:`_chart_nonsingular` alone (that Newton step is smaller by about ``|h| / ||x||`` at a root
-#: of large modulus) took an end 3.5e-7 (relative) from the double root of ``(x - 1e6)**2``,
-#: condition 5.7e6, for a simple root.
-_SIMPLE_CONDITION = 1e6
-
-
-def _settled(chart, x, rc):
-    """Whether one more Newton step in the chart moves chart-refined points (k, n) of scale-free
-    condition ``rc`` by at most ``64 eps rc`` (relative, in the variables): the attainable accuracy
-    of a simple root, which Newton has reached there.  Near a multiple root Newton converges only
-    linearly and its step stays at about the distance to the root over the multiplicity: an end
-    3.3e-7 (relative) from the double root of ``(x - 1e6)**2 (x + 1)``, scale-free condition
-    4.8e6, residual 4e-14, moves by 1.6e-7 where a simple root of that condition would move by at
-    most 6.8e-8."""
-    z = chart.to_original(x)
-    moved = chart.to_original(chart.chart_newton(x, iterations=1)) - z
-    with np.errstate(invalid="ignore", divide="ignore"):
-        change = np.abs(moved).max(axis=-1) / np.abs(z).max(axis=-1)
-    return change <= 64 * _EPS * np.maximum(rc, 1.0)
+def _chart_root(chart, infinity, x, cap=np.inf, residual=_PRINCIPAL_TOL):
+    """Which points (k, n) are finite roots at their own scale, simple or not: ``|h| / ||x||``
+    at least ``eps**2``, a relative residual (:meth:`~homotopy.homotopy.WorkingSystem.scaled_quality`)
+    within ``residual`` (default ``sqrt(eps)``) and a scale-free condition within ``cap``, and a
+    residual that depends on the homogenising coordinates (:func:`_not_at_infinity`; see
+    :func:`_finite_root`).
+    Returns (ok, measure, relative residual, relative condition), the last two inf where the
+    measure rules a point out."""
+    k = len(x)
+    m = infinity(x)
+    rr, rc = np.full(k, np.inf), np.full(k, np.inf)
+    ok = m >= _EPS ** 2
+    i = np.nonzero(ok)[0]
+    if len(i):
+        rr[i], rc[i] = chart.scaled_quality(x[i])
+        ok[i] = (rr[i] <= residual) & (rc[i] <= cap)
+        i = i[ok[i]]
+        ok[i] = _not_at_infinity(chart, x[i])              # (one evaluation, before Newton's four)
+    return ok, m, rr, rc
 
 
 def _not_at_infinity(chart, x):
@@ -564,10 +550,20 @@ def _finite_beyond_waypoints(tw, h, st, inf, last, wps, tracker, opts, quality, 
     total-degree homotopy to infinity, to its root (0.36, 0.086, ...): 6e9 times that bound
     away; the large roots above are within 0.9 times it).
 
-    Returns ``(hit, x, residual, condition, steps)``, all (N, P): the successes, their ends
-    (chart-refined, unit norm), their relative residuals and scale-free condition numbers
-    (where the chart could not judge an end, those of the unit-norm point), and the tracker
-    steps spent.
+    A path whose Newton limit (or end at ``t = 0``) is a finite root at its own scale that is not
+    taken for a simple one here (:func:`_chart_root`: a root to half the digits, not at
+    infinity, of any condition) may be on its way to a multiple root of large modulus: the
+    paths to the double root of ``(x - 1e6)**2 (x + 1)`` have ``|h| / ||x||`` decaying like
+    ``t**(1/2)`` down to ``t ~ 1e-12``, a steady valuation 1/2 on every waypoint, and then end at
+    ``|h| / ||x|| = 1e-6``.  Their Puiseux series in ``s = t**(1/2)`` converges on those
+    waypoints as well, so the Cauchy endgame (Morgan, Sommese and Wampler) from there gives the
+    limit and the winding number; such paths are returned for it, to be judged by their limits
+    (at infinity where the limit is).
+
+    Returns ``(hit, x, residual, condition, steps, endgame)``, all (N, P): the successes, their
+    ends (chart-refined, unit norm), their relative residuals and scale-free condition numbers
+    (where the chart could not judge an end, those of the unit-norm point), the tracker steps
+    spent, and the paths for the endgame.
     """
     N, P = inf.shape
     th = opts.threads
@@ -579,11 +575,17 @@ def _finite_beyond_waypoints(tw, h, st, inf, last, wps, tracker, opts, quality, 
     deep = inf & ~reached & (last >= 1)
     near = np.zeros((N, P), dtype=bool)
     x_last = np.take_along_axis(st.x_waypoints, last[..., None, None], axis=2)[:, :, 0]
+    newton = np.where(reached[..., None], x, 0.0)      # where Newton at t = 0 ends (reached: the end)
+    converged = inf & reached & np.isfinite(res)        # (the ones that Newton took somewhere finite)
     if deep.any():
         xn, resn, condn, stpn = refine(h, x_last, 0.0, iterations=_BEYOND_ITERATIONS, mask=deep,
                                        contraction=np.inf, threads=th)
         with np.errstate(invalid="ignore"):
             near = deep & (stpn <= 1e-11)
+        # (towards a root of multiplicity k Newton moves linearly, by (k - 1) / k a step: 24 steps
+        # take the triple root of (x - 1e6)**3 (x + 1) only to a correction of 6e-9)
+        converged |= deep & np.isfinite(stpn)
+        newton[converged & deep] = xn[converged & deep]
         near[near] = _where_it_can_end(h, x_last[near], xn[near], condn[near], np.abs(wps[last[near]]))
         if near.any():
             near[near] = _finite_root(chart, infinity, xn[near], resn[near], condn[near], stpn[near], opts)[0]
@@ -606,7 +608,14 @@ def _finite_beyond_waypoints(tw, h, st, inf, last, wps, tracker, opts, quality, 
         # (Newton in the chart can carry a point near infinity off to another path's root)
         _, _, cz, _ = refine(h, x, 0.0, iterations=0, mask=hit, threads=th)
         hit[hit] = _where_it_can_end(h, x_last[hit], x[hit], cz[hit], np.abs(wps[last[hit]]))
-    return hit, x, res, cond, steps
+    # a finite root that is not simple (or not resolved by double Newton): the endgame decides.
+    # Newton's linear approach leaves a point d from a k-fold root with a residual of about d**k:
+    # after 24 steps towards the triple root of (x - 1e6)**3 (x + 1), 2.6e-7; only points that are
+    # no roots at all (residual of order 1, eco-5's ends near infinity) are ruled out here
+    singular = converged & ~hit
+    if singular.any():
+        singular[singular] = _chart_root(chart, infinity, newton[singular], residual=_EPS ** 0.25)[0]
+    return hit, x, res, cond, steps, singular
 
 
 def _where_it_can_end(h, x, z, cond, t):
@@ -624,7 +633,14 @@ def _classify_limits(h, E, eg, ends, opts, infinity, quality, chart, principal_t
     arrays of ``ends`` (x, status, res, cond, winding) where there is a verdict; returns its mask.
 
     A converged winding-1 limit that is non-singular after Newton is a success; a limit with
-    ``|h| / |x|`` below ``at_infinity_tol`` is at infinity; another converged limit is a singular
+    ``|h| / |x|`` below ``at_infinity_tol`` is at infinity, unless (with ``chart``) it is a root at
+    its own scale (:func:`_chart_root`, and within its accuracy as below: the double root of
+    ``(x - 1e7)**2 (x + 1)`` has ``|h| / |x|`` just below 1e-7), and so is every limit whose
+    ``|h| / |x|`` is within 4 times its accuracy of 0 (at infinity to what the endgame resolves,
+    however good a root it looks in the chart: the endgame of lumped's paths to infinity,
+    called so by their valuations and taken there by their Newton limits, converged at
+    ``|h| / |x|`` of 3e-17 and 1.5e-16, accuracy 1e-16 and 4.9e-16, to points with a chart
+    condition of 20 to 170); another converged limit is a singular
     root only if it solves the system to the accuracy of the limit: with ``chart``, its residual
     is within what a point that close to a root can have
     (:meth:`~homotopy.homotopy.WorkingSystem.root_excess`, with the agreement of the endgame's
@@ -660,7 +676,14 @@ def _classify_limits(h, E, eg, ends, opts, infinity, quality, chart, principal_t
         excess[ok_e] = chart.root_excess(xe[ok_e], np.maximum(E.accuracy[ok_e], 64 * _EPS))
     lim_inf = np.zeros((N, P), dtype=bool)
     if infinity is not None:
-        lim_inf = ok_e & ~nons & (infinity(xe) < opts.at_infinity_tol)
+        with np.errstate(invalid="ignore"):
+            m_e = infinity(xe)
+            unresolved = ok_e & (m_e <= 4 * np.maximum(E.accuracy, _EPS))   # h is 0 to the limit's accuracy
+        nons &= ~unresolved
+        lim_inf = ok_e & ~nons & (m_e < opts.at_infinity_tol)
+        if chart is not None and lim_inf.any():   # a root at its own scale is finite, however large
+            lim_inf[lim_inf] = ~(_chart_root(chart, infinity, xe[lim_inf])[0] & (excess[lim_inf] <= 1.0))
+        lim_inf |= unresolved
     if chart is not None:
         sol = excess <= 1.0
     else:
@@ -736,6 +759,7 @@ def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None, ima
     status[good] = _SUCCESS
     winding = good.astype(np.int64)
     open_ = active & ~good                      # paths without a verdict yet
+    maybe = np.zeros((N, P), dtype=bool)        # at infinity by the valuation, a finite root by Newton
     if checkpoint:
         reached1 = active & (reached | (st.segment >= 1))    # made it to t_e
         x_last = np.take_along_axis(st.x_waypoints, last[..., None, None], axis=2)[:, :, 0]
@@ -743,11 +767,14 @@ def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None, ima
         status[inf] = _AT_INFINITY
         open_ &= ~inf
         if chart is not None and inf.any():     # roots of large modulus, beyond the waypoints
-            big, xb, rb, cb, sb = _finite_beyond_waypoints(tw, h, st, inf, last, wps, tracker, opts, quality, chart,
-                                                           infinity, deadline)
+            big, xb, rb, cb, sb, maybe = _finite_beyond_waypoints(tw, h, st, inf, last, wps, tracker, opts, quality,
+                                                                  chart, infinity, deadline)
             x[big], res[big], cond[big] = xb[big], rb[big], cb[big]
             status[big], winding[big] = _SUCCESS, 1
             steps = steps + sb
+            # at infinity unless the endgame finds a finite limit (a multiple root of large modulus)
+            open_ |= maybe
+            x_inf = np.array(x, copy=True)
         k0, r0 = endgame_start(last, endgame)
         x_te = np.take_along_axis(st.x_waypoints, k0[..., None, None], axis=2)[:, :, 0]
         x_first = st.x_waypoints[:, :, 1]
@@ -757,11 +784,13 @@ def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None, ima
     # 2. an end that is non-singular in the variables' own scale: a refined one at t = 0, or,
     #    from the last waypoint, one where the tracker stalled close to t = 0 (at the rounding
     #    floor of an ill-conditioned unit-norm representative): Newton at t = 0 from there
+    #    (not the paths at infinity whose Newton limit is a root: _finite_beyond_waypoints judged
+    #    their ends, and only their endgame limits can make them finite)
     if chart is not None:
-        cand = open_ & reached & np.isfinite(res)
+        cand = open_ & ~maybe & reached & np.isfinite(res)
         step0 = np.where(reached, st.newton_step, np.inf)
         if checkpoint:
-            deep = open_ & ~reached & (last > k0)
+            deep = open_ & ~maybe & ~reached & (last > k0)
             if deep.any():
                 xd, resd, condd, stpd = refine(h, x_last, 0.0, iterations=opts.refine_iterations, mask=deep,
                                                quality=quality, threads=th)
@@ -774,6 +803,7 @@ def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None, ima
             hit[cand] = ok
             x[hit] = xr[ok]
             res[hit], cond[hit] = rr[ok], rc[ok]
+            hit &= ~_in_a_cluster(x, hit & (cond > SIMPLE_CONDITION), reached & active, cond, h.groups, opts)
             status[hit] = _SUCCESS
             winding[hit] = 1
             open_ &= ~hit
@@ -810,6 +840,10 @@ def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None, ima
             ctx = {k: np.where(upd[..., None] if k == "x" else upd, where[k], v) for k, v in ctx.items()}
         open_ &= ~done
         eg &= ~done & (rs < te)           # deep starts that did not converge: again from t_e
+    if maybe.any():                       # no finite limit: at infinity, as the valuation said
+        back = maybe & open_
+        ends["x"][back] = x_inf[back]
+        open_ &= ~back
     if ctx is not None:
         steps = steps + _verify_cycles(tw, ew, h, ends, ctx, active, cycles, endgame, tracker, opts, infinity,
                                        quality, chart, deadline)
@@ -823,6 +857,27 @@ def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None, ima
     status[timed_out] = _TIME_LIMIT
     return dict(x=x, status=status, residual=res, condition=cond, winding=winding,
                 accepted=accepted, rejected=rejected, steps=steps, clean=np.zeros(N, dtype=bool))
+
+
+def _in_a_cluster(x, doubt, ends, cond, groups, opts):
+    """Of the chart-accepted ends ``doubt`` (N, P), whose scale-free condition ``cond`` exceeds
+    :data:`~homotopy.simple_roots.SIMPLE_CONDITION`, those that another end of ``ends`` (or of
+    ``doubt``) coincides with, within the duplicate tolerance of the doubted end
+    (``duplicate_tol`` or ``64 eps cond``).
+
+    Above that condition a point near a multiple root passes every local test in double
+    precision (:mod:`homotopy.simple_roots`): what tells a multiple root from a simple one there
+    is the number of paths that end at it (Morgan, Sommese and Wampler: a root of multiplicity
+    ``k`` takes ``k`` paths, in cycles whose winding numbers sum to ``k``).  A doubted end that
+    no other path shares is a simple root; one that another shares goes to the Cauchy endgame,
+    whose winding number decides (both paths of the double root of ``(x - 1e5)**2 (x + 1)``
+    reached ``t = 0`` within 4e-8 (relative) of each other and of the root, scale-free
+    conditions 5e7, and were taken for two simple roots)."""
+    if not doubt.any():
+        return doubt
+    tol = np.where(doubt, duplicate_tolerance(cond, opts.duplicate_tol), 0.0)
+    involved, _ = find_jumps(x, doubt | ends, groups, tol)
+    return doubt & involved
 
 
 def _deeper_endgames(tw, ew, h, xs, rs, E, wrong, ends, endgame, tracker, opts, infinity, quality, chart,
