@@ -207,15 +207,25 @@ class WorkingSystem:
         """How far endpoints are from being roots known to a relative ``accuracy``.
 
         If ``z`` (in the chart of :meth:`scaled_quality`) is within ``r`` of a
-        root ``z*`` in every coordinate, then for every equation
-        ``|F_k(z)| = |F_k(z) - F_k(z*)| <= B_k(z, r) = sum_t |c_t| ((|z| + r)**e_t - |z|**e_t)``
-        (expand ``(z + d)**e`` with ``|d_j| <= r``).  With
-        ``r = accuracy (1 + ||z||)`` and a rounding allowance ``64 eps S_k``
-        for the evaluation (``S_k`` the term scale), the returned
-        ``max_k |F_k(z)| / (B_k + 64 eps S_k)`` is at most 1 for a point that
-        is what it claims to be; a value above 1 proves it is not within
-        ``r`` of any root.  Unlike the relative residual, this holds at roots
-        where every term vanishes (a root at the origin).
+        root ``z*`` in every free coordinate (the homogenising ones are 1 in the chart), Taylor's formula about ``z`` gives for
+        every equation ``F_k(z) = -J_k(z) (z* - z) - R_k`` with the remainder
+        ``|R_k| <= B2_k(z, r) = sum_t |c_t| ((|z| + r)**e_t - |z|**e_t - sum_j e_tj |z|**(e_t - u_j) r)``
+        (the terms of order two and more of ``(z + d)**e`` with ``|d_j| <= r``), so
+        ``|F_k(z)| <= sum_j |J_kj(z)| r + B2_k``.  With ``r = accuracy (1 + ||z||)``
+        and rounding allowances ``64 eps S_k`` for the evaluation of ``F`` (``S_k``
+        the term scale) and ``64 eps B1_k`` for that of ``J`` (``B1_k`` the first-order
+        terms' sizes), the returned ``max_k |F_k(z)| / (sum_j |J_kj| r + B2_k + 64 eps (B1_k + S_k))``
+        is at most 1 for a point that is what it claims to be; a value above 1
+        proves it is not within ``r`` of any root.  Unlike the relative residual,
+        this holds at roots where every term vanishes (a root at the origin).
+
+        The first-order part is the Jacobian's own, with the cancellations of its
+        terms: at the midpoint of two simple roots ``d`` apart (the limit a Cauchy
+        endgame gives for two paths whose loops still enclose the branch point where
+        they meet) the derivative vanishes but the residual is of order ``d**2``,
+        which the sum of the first-order terms' sizes, ``B1``, would hide
+        (``(x - 1e6) (x - 1e6 - 10) (x + 1)``: residual 2.5e7 at the midpoint, ``B1 r``
+        8e9 at the accuracy 1e-9, ``J r`` 0.025).
 
         Parameters
         ----------
@@ -233,14 +243,27 @@ class WorkingSystem:
         eps = np.finfo(float).eps
         with np.errstate(all="ignore"):
             Z, finite = self._chart_point(X)
-            F, _, S, _ = self._chart_system(Z)
+            F, J, S, _ = self._chart_system(Z)
             r = np.broadcast_to(np.asarray(accuracy, dtype=float), (len(Z),)) * \
                 (1.0 + np.linalg.norm(Z[:, self._free], axis=-1))
             s = self.system
             az = np.abs(Z)
-            B = np.zeros_like(S)
-            np.add.at(B.T, s.term_equation, (self._term_sizes(az + r[:, None]) - self._term_sizes(az)).T)
-            out = (np.abs(F) / (B + 64 * eps * S)).max(axis=-1, initial=0.0)
+            E = s.term_exponents
+            free = np.asarray(self._free)
+            rz = r[:, None] * free          # (the homogenising coordinates are 1 in the chart: exact)
+            first = np.zeros((len(Z), E.shape[0]))          # sum_j |c_t| e_tj |z|**(e_t - u_j) r, per term
+            for j in np.nonzero(E.any(axis=0) & free)[0]:
+                Ej = E.copy()
+                Ej[:, j] = np.maximum(Ej[:, j] - 1, 0)
+                first += E[:, j] * self._term_sizes(az, Ej)
+            first *= r[:, None]
+            higher = np.maximum(self._term_sizes(az + rz) - self._term_sizes(az) - first, 0.0)
+            B1, B2 = np.zeros_like(S), np.zeros_like(S)
+            np.add.at(B1.T, s.term_equation, first.T)
+            np.add.at(B2.T, s.term_equation, higher.T)
+            m = s.n_equations
+            Jr = np.abs(J[:, :m, :]).sum(axis=-1) * r[:, None]
+            out = (np.abs(F) / (Jr + B2 + 64 * eps * (B1 + S))).max(axis=-1, initial=0.0)
         return np.where(finite & np.isfinite(out), out, np.inf)
 
     def chart_newton(self, X, iterations: int = 4) -> np.ndarray:
@@ -463,13 +486,14 @@ class WorkingSystem:
         Js[:, :S.shape[1]] /= S[..., None]
         return F, Js, S, cols, np.isfinite(Js).all(axis=(1, 2))
 
-    def _term_sizes(self, A):
+    def _term_sizes(self, A, exponents=None):
         """``|c_t| prod_j a_j**e_tj`` for magnitudes A (k, n): (k, T), by one product of logarithms
         (no (k, T, n) array; a zero magnitude is taken as 1e-300, so its powers vanish and its
-        zeroth power is 1)."""
+        zeroth power is 1); ``exponents`` (T, n) in place of the terms' own."""
         s = self.system
+        e = s.term_exponents if exponents is None else exponents
         with np.errstate(over="ignore"):
-            return np.abs(s.term_coefficients) * np.exp(np.log(np.maximum(A, 1e-300)) @ s.term_exponents.T)
+            return np.abs(s.term_coefficients) * np.exp(np.log(np.maximum(A, 1e-300)) @ e.T)
 
     def _chart_point(self, X):
         """Points (k, n) in the chart: homogenising coordinates 1, projective groups of unit

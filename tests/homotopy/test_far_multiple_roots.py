@@ -95,3 +95,26 @@ def test_the_probe_case_on_its_seeds():
     for start, seeds in (("multihomogeneous", (5, 7, 18)), ("total_degree", (1, 2))):
         for seed in seeds:
             _check(solve(f, seed=seed, start_system=start), roots)
+
+
+@pytest.mark.parametrize("start", ["multihomogeneous", "total_degree"])
+def test_two_close_simple_roots_far_out_are_never_one_double_root(start):
+    """Roots 1e6 and 1e6 + 10 (and -1): relative gap 1e-5, scale-free condition 4e5, well apart
+    in double precision.  The Cauchy endgame of their two paths, whose loops still enclose the
+    branch point where the paths meet, converges to the midpoint with winding number 2; the
+    midpoint's residual (2.5e7 against terms of 4e18) is of the order of the gap squared, which
+    the sizes of the first-order terms (8e9 at the accuracy 1e-9) hid and the Jacobian's own
+    first-order term does not (root_excess): a false double root on 9 of these 20 solves before.
+    Each reported root is one of the three; a pair that cannot be resolved may stay at infinity
+    (README, the limitations)."""
+    f = parse_system([_expanded([10 ** 6, 10 ** 6 + 10, -1])], "x")
+    roots = np.array([1e6, 1e6 + 10, -1.0])
+    for seed in (0, 2, 3, 4, 5, 7, 8, 9):
+        r = solve(f, seed=seed, start_system=start)
+        st = np.array([PathStatus(p.status) for p in r.paths])
+        assert not (st == PathStatus.SINGULAR).any(), (seed, st)
+        for p in r.paths:
+            if p.status == PathStatus.SUCCESS:
+                z = p.solution[0]
+                err = np.abs(roots - z).min() / max(abs(z), 1.0)
+                assert err <= 64 * EPS * max(p.condition, 1.0), (seed, z, p.condition)
