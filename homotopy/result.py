@@ -212,7 +212,8 @@ class SolveResult:
         of their tolerances: ``cluster_tol`` for a singular endpoint, and for a
         non-singular one the duplicate tolerance of the solve's jump test
         (``duplicate_tol``, widened by the condition number); every chain of
-        such endpoints is one solution.  Labels count from 0 in the order of
+        such endpoints is one solution, unless the chain's ends are apart in
+        the affine chart (:meth:`_split_in_the_chart`: roots of large modulus).  Labels count from 0 in the order of
         each solution's first path.
         """
         mask = self.is_finite_root
@@ -228,10 +229,42 @@ class SolveResult:
             if np.array_equal(nxt, root):
                 break
             root = nxt
+        root = self._split_in_the_chart(root, mask, tol)
         _, first, inverse = np.unique(root[mask], return_index=True, return_inverse=True)
         rank = np.argsort(np.argsort(first))     # number the solutions in order of their first path
         labels[mask] = rank[inverse]
         return labels
+
+    def _split_in_the_chart(self, root, mask, tol):
+        """The clusters ``root`` (a label per path) split where their ends are apart in the affine
+        chart: far from the origin, points of one affine group close in projective space can be
+        distinct roots (1e9 and 1e10 are 1e-9 apart in ``P^1``, ``1e6`` and ``1e6 + 10`` 1e-11).
+        Two ends stay together where ``|z - w| / max(1, |z|, |w|)`` (the largest over the affine
+        variables) is within twice the larger of their tolerances: near ``|z| = 1`` that is the
+        projective test (the distance in ``P^1`` of ``(z : 1)`` and ``(w : 1)`` is about
+        ``|z - w| / 2`` there), and it is looser nearer the origin, where that one decides."""
+        proj = {j for g in self.projective_groups for j in g}
+        affine = [j for j in range(self.solutions_all.shape[-1]) if j not in proj]
+        labels, counts = np.unique(root[mask], return_counts=True)
+        if not affine or not (counts > 1).any():
+            return root
+        Z = self.solutions_all[:, affine]
+        out = root.copy()
+        for c in labels[counts > 1]:
+            idx = np.nonzero(mask & (root == c))[0]
+            z = Z[idx]
+            size = np.maximum(1.0, np.abs(z).max(axis=-1))
+            with np.errstate(invalid="ignore"):
+                d = np.abs(z[:, None] - z[None]).max(axis=-1) / np.maximum(size[:, None], size[None])
+            link = ~(d > 2 * np.maximum(tol[idx][:, None], tol[idx][None]))     # (NaN: kept together)
+            lab = idx.copy()
+            while True:                          # each end: the smallest path index it is linked to
+                new = np.where(link, lab[None, :], np.iinfo(np.int64).max).min(axis=1)
+                if np.array_equal(new, lab):
+                    break
+                lab = new
+            out[idx] = lab
+        return out
 
     def multiplicities(self) -> np.ndarray:
         """Number of paths ending at each distinct solution, in the order of

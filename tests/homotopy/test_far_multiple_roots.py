@@ -118,3 +118,21 @@ def test_two_close_simple_roots_far_out_are_never_one_double_root(start):
                 z = p.solution[0]
                 err = np.abs(roots - z).min() / max(abs(z), 1.0)
                 assert err <= 64 * EPS * max(p.condition, 1.0), (seed, z, p.condition)
+        # each success its own solution (1e6 and 1e6 + 10 are 1e-11 apart in P^1)
+        assert r.multiplicities().tolist() == [1] * r.n_success, (seed, r.multiplicities())
+
+
+def test_far_distinct_roots_are_counted_apart():
+    """1e9, 1e10 and -1: three successes, and three distinct solutions of multiplicity one,
+    although the first two are 1e-9 apart in projective space (SolveResult._split_in_the_chart;
+    multiplicities [2, 1] before)."""
+    f = parse_system([_expanded([10 ** 9, 10 ** 10, -1])], "x")
+    r = solve(f, seed=0, start_system="total_degree")
+    assert r.n_success == 3
+    assert r.n_distinct == 3 and r.multiplicities().tolist() == [1, 1, 1], r.multiplicities()
+    Z = np.sort(r.distinct_solutions()[:, 0].real)
+    assert np.allclose(Z, [-1.0, 1e9, 1e10], rtol=64 * EPS * 10, atol=0)
+    for seed in range(1, 6):                # whatever else a seed finds, no two successes are one
+        r = solve(f, seed=seed, start_system="total_degree")
+        labels = r.solution_labels()[r.is_success]
+        assert len(set(labels.tolist())) == len(labels), (seed, labels)
