@@ -344,6 +344,53 @@ def _irls_weights(z, T):
 
 
 # --------------------------------------------------------------------------- local optimisation
+def _sampson_state(R, t, B, L, Rr, vl, vr):
+    """``z`` of :func:`_sampson_jacobian` and what its Jacobian needs (:func:`_state_jacobian`).
+
+    All in the right-handed orthonormal frame ``(t, B_0, B_1)`` of
+    :func:`_tangent_basis` (``Tb``): the components ``P = r^T Tb`` and ``Q =
+    m^T Tb`` (``m = R l``) in two matrix products, ``e = r . (t x m) = P_2 Q_1
+    - P_1 Q_2`` from them.  A trial step of :func:`_gauss_newton` needs only
+    ``z`` at the trial pose; the Jacobian is formed from the returned state
+    when the step is taken.
+    """
+    Tb = np.empty((3, 3))
+    Tb[:, 0], Tb[:, 1:] = t, B
+    P, Q = Rr @ Tb, L @ (R.T @ Tb)
+    rt, mt = P[:, 0], Q[:, 0]
+    e = P[:, 2] * Q[:, 1] - P[:, 1] * Q[:, 2]
+    ee = (vl + vr) * e * e
+    s2 = np.maximum(vl * (1.0 - rt * rt) + vr * (1.0 - mt * mt) - ee, 1e-300)
+    s = np.sqrt(s2)
+    z = e / s
+    return z, (Tb, vl, vr, P, Q, ee, s2, s, z)
+
+
+def _state_jacobian(state):
+    """The Jacobian (m, 5) of :func:`_sampson_jacobian` from a :func:`_sampson_state`.
+
+    With ``dz = de / s - e ds / s^2`` and ``2 s ds = -2 (v_l + v_r) e de - 2
+    v_l (r . t) d(r . t) - 2 v_r (m . t) d(m . t)``: ``dz = a de + (z / s^2)
+    (v_l (r . t) d(r . t) + v_r (m . t) d(m . t))``, ``a = (s^2 + (v_l + v_r)
+    e^2) / s^3``.  The rotation part in the frame ``Tb`` (``t x B_0 = B_1``,
+    ``t x B_1 = -B_0``), turned back by ``Tb^T``.
+    """
+    Tb, vl, vr, P, Q, ee, s2, s, z = state
+    rt, mt = P[:, 0], Q[:, 0]
+    a = (s2 + ee) / (s2 * s)
+    c = z / s2
+    cl, cr = c * vl * rt, c * vr * mt
+    amt = a * mt
+    J = np.empty((len(P), 5))
+    J[:, 0] = amt * rt - a * np.einsum("ij,ij->i", Q, P)    # (m . t) r - (m . r) t, - cr (t x m)
+    J[:, 1] = amt * P[:, 1] + cr * Q[:, 2]
+    J[:, 2] = amt * P[:, 2] - cr * Q[:, 1]
+    J[:, :3] = J[:, :3] @ Tb.T
+    J[:, 3] = a * (Q[:, 2] * rt - mt * P[:, 2]) + cl * P[:, 1] + cr * Q[:, 1]     # (m x r) . B_0
+    J[:, 4] = a * (mt * P[:, 1] - Q[:, 1] * rt) + cl * P[:, 2] + cr * Q[:, 2]
+    return J
+
+
 def _sampson_jacobian(R, t, B, L, Rr, vl, vr):
     """``z`` and its exact Jacobian (m, 5) in ``(omega, tau)`` for ``E = [t]_x R``, unit rays.
 
@@ -354,28 +401,10 @@ def _sampson_jacobian(R, t, B, L, Rr, vl, vr):
     gives ``de = omega . ((m . t) r - (m . r) t) + tau . B^T (m x r)``,
     ``d(r . t)^2 = 2 (r . t) tau . B^T r``, ``d(m . t)^2 = -2 (m . t) omega
     . w + 2 (m . t) tau . B^T m``, and ``dz = de / s - e ds / s^2``.
+    (:func:`_sampson_state`, then :func:`_state_jacobian`.)
     """
-    m = L @ R.T
-    t0, t1, t2 = (float(x) for x in t)
-    w = m @ np.array([[0.0, t2, -t1], [-t2, 0.0, t0], [t1, -t0, 0.0]])     # t x m = m [t]_x^T
-    # components in the right-handed orthonormal frame (t, B_0, B_1) of _tangent_basis: all the
-    # dot products in two matrix products, and m x r, r . (t x m) from them
-    Tb = np.column_stack([t, B])
-    P, Q = Rr @ Tb, m @ Tb
-    rt, mt = P[:, 0], Q[:, 0]
-    e = P[:, 2] * Q[:, 1] - P[:, 1] * Q[:, 2]
-    vs = vl + vr
-    s = np.sqrt(np.maximum(vl * (1.0 - rt * rt) + vr * (1.0 - mt * mt) - vs * e * e, 1e-300))
-    mr = np.einsum("ij,ij->i", Q, P)
-    de = np.empty((len(L), 5))
-    de[:, :3] = mt[:, None] * Rr - mr[:, None] * t
-    de[:, 3] = Q[:, 2] * rt - mt * P[:, 2]                                    # (m x r) . B
-    de[:, 4] = mt * P[:, 1] - Q[:, 1] * rt
-    # 2 s ds = vl d g_l + vr d g_r
-    sds = -(vs * e)[:, None] * de
-    sds[:, :3] += (vr * mt)[:, None] * w
-    sds[:, 3:] -= (vl * rt)[:, None] * P[:, 1:] + (vr * mt)[:, None] * Q[:, 1:]
-    return e / s, (de - (e / s ** 2)[:, None] * sds) / s[:, None]
+    z, state = _sampson_state(R, t, B, L, Rr, vl, vr)
+    return z, _state_jacobian(state)
 
 
 def _perturb(R, t, B, step):
@@ -389,17 +418,20 @@ def _gauss_newton(R, t, L, Rr, vl, vr, weight_fn, iterations):
     Parameters ``(omega, tau)``: ``R <- exp([omega]_x) R``, ``t <- (t + B tau)
     / |..|`` with ``B`` an orthonormal basis of the tangent plane at ``t``;
     the exact Jacobian of ``z`` (:func:`_sampson_jacobian`).  Weights
-    ``weight_fn(z)`` are held fixed within a step.  Returns ``R, t, cost,
-    J^T W J``.
+    ``weight_fn(z)`` are held fixed within a step.  A trial step costs only
+    the errors ``z`` at the trial pose; the Jacobian is formed where a step
+    was taken and another follows.  Returns ``R, t``, the cost ``sum w z^2``
+    and the errors ``z`` there.
     """
     B = _tangent_basis(t)
     z, J = _sampson_jacobian(R, t, B, L, Rr, vl, vr)
     w = weight_fn(z)
     c0 = float(np.sum(w * z * z))
     lam = 1e-4
-    H = (J * w[:, None]).T @ J
-    for _ in range(iterations):
-        g = (J * w[:, None]).T @ z
+    Jw = (J * w[:, None]).T
+    H = Jw @ J
+    for k in range(iterations):
+        g = Jw @ z
         improved = False
         for _ in range(8):
             try:
@@ -408,21 +440,23 @@ def _gauss_newton(R, t, L, Rr, vl, vr, weight_fn, iterations):
                 break
             R1, t1 = _perturb(R, t, B, step)
             B1 = _tangent_basis(t1)
-            z1, J1 = _sampson_jacobian(R1, t1, B1, L, Rr, vl, vr)
+            z1, state = _sampson_state(R1, t1, B1, L, Rr, vl, vr)
             c1 = float(np.sum(w * z1 * z1))
             if c1 <= c0:
                 improved = True
                 rel = (c0 - c1) / max(c0, 1e-300)
-                R, t, B, z, J = R1, t1, B1, z1, J1
+                R, t, B, z = R1, t1, B1, z1
                 w = weight_fn(z)
                 c0 = float(np.sum(w * z * z))
-                H = (J * w[:, None]).T @ J
                 lam = max(lam / 10, 1e-12)
                 break
             lam *= 10
-        if not improved or rel < _GN_REL:
+        if not improved or rel < _GN_REL or k == iterations - 1:
             break
-    return R, t, c0, H
+        J = _state_jacobian(state)
+        Jw = (J * w[:, None]).T
+        H = Jw @ J
+    return R, t, c0, z
 
 
 def _weighted_linear(L, Rr, weights, vl, vr, E_ref):

@@ -136,6 +136,30 @@ def test_sampson_jacobian_against_central_differences():
         assert np.max(np.abs(fd - J[:, k])) <= 1e-6 * np.max(np.abs(J[:, k]))
 
 
+def test_gauss_newton_returns_the_errors_and_cost_at_its_pose():
+    """The refinement forms the Jacobian only where a step was taken (a trial step costs the errors
+    alone, _sampson_state): the errors it returns are those of _sampson_jacobian at the returned
+    pose bit for bit, the cost their weighted sum of squares, and the pose the least-squares one."""
+    from relori import robust as rb
+    s = synthetic_scene(60, rng=4, noise_px=0.7)
+    vl = vr = np.full(60, (0.7 / 800) ** 2)
+    L, Rr = s.rays.left, s.rays.right
+    R0 = rb._rodrigues(np.array([0.02, -0.01, 0.01])) @ s.R
+    t0 = -np.asarray(s.b) / np.linalg.norm(s.b) + np.array([0.03, -0.02, 0.01])
+    t0 /= np.linalg.norm(t0)
+    ones = lambda z: np.ones_like(z)  # noqa: E731
+    R, t, c, z = rb._gauss_newton(R0, t0, L, Rr, vl, vr, ones, 20)
+    z_ref, J = rb._sampson_jacobian(R, t, rb._tangent_basis(t), L, Rr, vl, vr)
+    assert np.array_equal(z, z_ref) and c == float(np.sum(z * z))
+    assert np.array_equal(rb._sampson_state(R, t, rb._tangent_basis(t), L, Rr, vl, vr)[0], z_ref)
+    assert np.max(np.abs(J.T @ z)) <= 1e-6 * np.linalg.norm(J) * np.linalg.norm(z)   # stationary
+    # one step from there changes nothing that matters; no step at all leaves the start as given
+    R1, t1, c1, _ = rb._gauss_newton(R, t, L, Rr, vl, vr, ones, 1)
+    assert c1 <= c and np.allclose(R1, R, atol=1e-9)
+    R2, t2, c2, z2 = rb._gauss_newton(R0, t0, L, Rr, vl, vr, ones, 0)
+    assert np.array_equal(R2, R0) and np.array_equal(t2, t0) and c2 == float(np.sum(z2 * z2))
+
+
 def test_hypothesis_door_equals_the_batch_solver(monkeypatch):
     """The raw door to the compiled pass (relori.robust._hypotheses) gives, subset by subset and
     bit for bit, the R and t = -b of the positive solutions of solve_five_point_batch; a subset
