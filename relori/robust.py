@@ -279,13 +279,21 @@ def sampson_errors(E, rays_left, rays_right, sigma, sigma_right=None) -> np.ndar
 
 
 def _depths(R, t, L, Rr):
-    """Distances ``alpha`` (left) and ``beta`` (right) with ``beta r = alpha R l + t``."""
+    """Distances ``alpha`` (left) and ``beta`` (right) with ``beta r = alpha R l + t``, unit rays.
+
+    With ``m = R l`` and ``c = m x r``: ``alpha = -(t x r) . c / |c|^2`` and
+    ``beta = -(t x m) . c / |c|^2``; by ``(a x b) . (c x d) = (a . c)(b . d) -
+    (a . d)(b . c)`` and ``|m| = |r| = 1`` the numerators are ``(t . r)(m .
+    r) - t . m`` and ``t . r - (t . m)(m . r)``: three dot products per pair.
+    """
     m = L @ R.T
     c = quat.cross(m, Rr)
     cc = np.einsum("ij,ij->i", c, c)
+    mr = np.einsum("ij,ij->i", m, Rr)
+    tm, tr = m @ t, Rr @ t
     with np.errstate(divide="ignore", invalid="ignore"):
-        alpha = -np.einsum("ij,ij->i", quat.cross(t, Rr), c) / cc
-        beta = -np.einsum("ij,ij->i", quat.cross(t, m), c) / cc
+        alpha = (tr * mr - tm) / cc
+        beta = (tr - tm * mr) / cc
     return alpha, beta
 
 
@@ -772,12 +780,14 @@ class _Prosac:
         return out
 
 
+_PAIRS = tuple(np.triu_indices(_SAMPLE, 1))      # the ten pairs of a subset's five rows
+
+
 def _distinct_rays(L, Rr, S, cos_max=1 - 1e-15):
     """Rows of S whose five left rays and five right rays are pairwise distinct."""
     Ls, Rs = L[S], Rr[S]
-    iu = np.triu_indices(_SAMPLE, 1)
-    cl = np.einsum("kai,kbi->kab", Ls, Ls)[:, iu[0], iu[1]]
-    cr = np.einsum("kai,kbi->kab", Rs, Rs)[:, iu[0], iu[1]]
+    cl = np.einsum("kai,kbi->kab", Ls, Ls)[:, _PAIRS[0], _PAIRS[1]]
+    cr = np.einsum("kai,kbi->kab", Rs, Rs)[:, _PAIRS[0], _PAIRS[1]]
     return (cl.max(axis=1) < cos_max) & (cr.max(axis=1) < cos_max)
 
 
@@ -950,7 +960,7 @@ def robust_orientation(rays_left, rays_right, *, sigma=None, sigma_right=None,
 
     # pairs explained by the best rotation-only model: subsets made only of them are
     # degenerate for the essential matrix (any baseline fits) and are not solved
-    rot = _rotation_ransac(L, Rr, sl, sr, threshold, gen, k=64)
+    rot = _rotation_ransac(L, Rr, sl, sr, threshold, gen, k=64, A=prod[0])
     rot_consistent = None if rot is None else rot[1]
     given_scale = given              # after an estimate of the noise level: as if given
     fac_total = 1.0                  # the estimated noise level in units of the nominal one
@@ -1051,7 +1061,7 @@ def robust_orientation(rays_left, rays_right, *, sigma=None, sigma_right=None,
 
         if best is None:
             timings = {"solve": t_solve, "score": t_score, "local": t_lo}
-            rot = _rotation_ransac(L, Rr, sl, sr, threshold, gen)
+            rot = _rotation_ransac(L, Rr, sl, sr, threshold, gen, A=prod[0])
             if rot is None:
                 return _failure(-1, "", n, confidence, cap, sl, sr, seed_rec, t_start,
                                 n_iterations=drawn, n_hypotheses=n_hyp, n_rounds=n_rounds,
@@ -1659,8 +1669,11 @@ def _kabsch(L, Rr, w):
     return (U * D[..., None, :]) @ Vt
 
 
-def _rotation_ransac(L, Rr, sl, sr, threshold, gen, k=256):
-    """A rotation explaining at least 6 distinct pairs (two-pair Kabsch hypotheses), or None."""
+def _rotation_ransac(L, Rr, sl, sr, threshold, gen, k=256, A=None):
+    """A rotation explaining at least 6 distinct pairs (two-pair Kabsch hypotheses), or None.
+
+    ``A``: the products ``r l^T`` of :func:`_products` when already at hand.
+    """
     n = len(L)
     w = 1.0 / (sl ** 2 + sr ** 2)
     S = gen.integers(0, n, size=(k, 2))
@@ -1668,7 +1681,8 @@ def _rotation_ransac(L, Rr, sl, sr, threshold, gen, k=256):
     if not len(S):
         return None
     Rh = _kabsch(L[S], Rr[S], w[S])
-    c = Rh.reshape(-1, 9) @ _products(L, Rr)[0]        # r . R l, (k, n); |R l x r|^2 = 1 - c^2
+    c = Rh.reshape(-1, 9) @ (_products(L, Rr)[0] if A is None else A)   # r . R l, (k, n)
+                                                   # |R l x r|^2 = 1 - c^2
     ok = (np.maximum(1.0 - c * c, 0.0) * w <= 2.0 * threshold ** 2) & (c > 0)
     i = int(np.argmax(ok.sum(axis=1)))
     inl = ok[i]

@@ -160,6 +160,22 @@ def test_gauss_newton_returns_the_errors_and_cost_at_its_pose():
     assert np.array_equal(R2, R0) and np.array_equal(t2, t0) and c2 == float(np.sum(z2 * z2))
 
 
+def test_depths_solve_the_two_ray_equation():
+    """_depths (three dot products per pair) against the least-squares solution of ``beta r =
+    alpha R l + t`` pair by pair, on a scene and on the same scene behind the cameras (-t)."""
+    from relori import robust as rb
+    s = synthetic_scene(40, rng=5, noise_px=0.0)
+    t = -np.asarray(s.b) / np.linalg.norm(s.b)
+    L, Rr = s.rays.left, s.rays.right
+    for sign in (1.0, -1.0):
+        a, b = rb._depths(s.R, sign * t, L, Rr)
+        for i in range(len(L)):
+            A = np.column_stack([s.R @ L[i], -Rr[i]])
+            ref = np.linalg.lstsq(A, -sign * t, rcond=None)[0]
+            assert np.allclose([a[i], b[i]], ref, rtol=1e-9, atol=1e-12)
+        assert np.all(sign * a > 0) and np.all(sign * b > 0)
+
+
 def test_hypothesis_door_equals_the_batch_solver(monkeypatch):
     """The raw door to the compiled pass (relori.robust._hypotheses) gives, subset by subset and
     bit for bit, the R and t = -b of the positive solutions of solve_five_point_batch; a subset
