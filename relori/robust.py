@@ -791,6 +791,23 @@ def _distinct_rays(L, Rr, S, cos_max=1 - 1e-15):
     return (cl.max(axis=1) < cos_max) & (cr.max(axis=1) < cos_max)
 
 
+def _count_distinct(L, Rr, mask, all_distinct):
+    """``count_distinct_pairs(L[mask], Rr[mask])``, without the count where its answer is known.
+
+    ``all_distinct``: every pair of ``L, Rr`` is distinct by that count.  For
+    fewer than 64 pairs it clustered them and found no two cells near, so
+    none are near in a subset either: its count is its size.  For 64 or more
+    every pair had a cell of its own, and a subset of 64 or more is counted
+    by its cells alone: its size again.  Only a subset of fewer than 64 of
+    64 or more pairs is counted (its cells are clustered, and two pairs on
+    either side of a cell boundary may be near).
+    """
+    m = int(np.count_nonzero(mask))
+    if m == 0 or (all_distinct and (len(L) < 64 or m >= 64)):
+        return m
+    return count_distinct_pairs(L[mask], Rr[mask])
+
+
 # --------------------------------------------------------------------------- SPRT
 def _sprt_threshold(eps, delta, t_m=1e4, m_s=3.4):
     """Wald's decision threshold A (Chum & Matas 2008, eq. (5)), by fixed-point iteration.
@@ -960,7 +977,8 @@ def robust_orientation(rays_left, rays_right, *, sigma=None, sigma_right=None,
 
     # pairs explained by the best rotation-only model: subsets made only of them are
     # degenerate for the essential matrix (any baseline fits) and are not solved
-    rot = _rotation_ransac(L, Rr, sl, sr, threshold, gen, k=64, A=prod[0])
+    rot = _rotation_ransac(L, Rr, sl, sr, threshold, gen, k=64, A=prod[0],
+                           all_distinct=n_distinct == n)
     rot_consistent = None if rot is None else rot[1]
     given_scale = given              # after an estimate of the noise level: as if given
     fac_total = 1.0                  # the estimated noise level in units of the nominal one
@@ -1061,7 +1079,8 @@ def robust_orientation(rays_left, rays_right, *, sigma=None, sigma_right=None,
 
         if best is None:
             timings = {"solve": t_solve, "score": t_score, "local": t_lo}
-            rot = _rotation_ransac(L, Rr, sl, sr, threshold, gen, A=prod[0])
+            rot = _rotation_ransac(L, Rr, sl, sr, threshold, gen, A=prod[0],
+                                   all_distinct=n_distinct == n)
             if rot is None:
                 return _failure(-1, "", n, confidence, cap, sl, sr, seed_rec, t_start,
                                 n_iterations=drawn, n_hypotheses=n_hyp, n_rounds=n_rounds,
@@ -1102,7 +1121,7 @@ def robust_orientation(rays_left, rays_right, *, sigma=None, sigma_right=None,
     timings = {"solve": t_solve, "score": t_score, "local": t_lo}
 
     # status: the confidence, then what the inliers can determine
-    distinct = count_distinct_pairs(L[inl], Rr[inl]) if m else 0
+    distinct = _count_distinct(L, Rr, inl, n_distinct == n)
     status, extra = 0, ""
     if not reached:
         status = 1
@@ -1461,7 +1480,9 @@ def _relative_curvature(R, t, L, Rr, vl, vr, h=1e-3):
     num, den = _sampson_parts(_essential(R, t)[None], L, Rr, vl, vr)
     with np.errstate(divide="ignore"):
         sw = np.where(den[0] > 0, 1.0 / np.sqrt(den[0]), 0.0)
-    qs, bs = perturb(quat.from_matrix(R), -t, direction[:3], direction[3:], [-h, 0.0, h])
+    # R is the estimator's own rotation (orthonormal by construction): no check of it
+    qs, bs = perturb(quat.from_matrix(R, atol=np.inf), -t, direction[:3], direction[3:],
+                     [-h, 0.0, h])
     e = _sampson_parts(_essential(quat.to_matrix(qs), -bs), L, Rr, vl, vr)[0] * sw
     s2 = float(np.sum(e[1] ** 2)) / max(m - _SAMPLE, 1)
     d1 = np.linalg.norm(e[2] - e[0]) / (2 * h)
@@ -1489,7 +1510,7 @@ def _flat_extent(R, t, L, Rr, vl, vr, direction, rise, u_max=1.0):
     num, den = _sampson_parts(_essential(R, t)[None], L, Rr, vl, vr)
     with np.errstate(divide="ignore"):
         sw = np.where(den[0] > 0, 1.0 / np.sqrt(den[0]), 0.0)
-    q, b, v = quat.from_matrix(R), -t, direction
+    q, b, v = quat.from_matrix(R, atol=np.inf), -t, direction     # R: as in _relative_curvature
     S0 = float(np.sum((num[0] * sw) ** 2))
 
     def errors_at(u):
@@ -1669,10 +1690,11 @@ def _kabsch(L, Rr, w):
     return (U * D[..., None, :]) @ Vt
 
 
-def _rotation_ransac(L, Rr, sl, sr, threshold, gen, k=256, A=None):
+def _rotation_ransac(L, Rr, sl, sr, threshold, gen, k=256, A=None, all_distinct=False):
     """A rotation explaining at least 6 distinct pairs (two-pair Kabsch hypotheses), or None.
 
-    ``A``: the products ``r l^T`` of :func:`_products` when already at hand.
+    ``A``: the products ``r l^T`` of :func:`_products` when already at hand;
+    ``all_distinct``: every pair of ``L, Rr`` is distinct (:func:`_count_distinct`).
     """
     n = len(L)
     w = 1.0 / (sl ** 2 + sr ** 2)
@@ -1696,7 +1718,7 @@ def _rotation_ransac(L, Rr, sl, sr, threshold, gen, k=256, A=None):
         if np.array_equal(new, inl):
             break
         inl = new
-    if count_distinct_pairs(L[inl], Rr[inl]) < _SAMPLE + 1:
+    if _count_distinct(L, Rr, inl, all_distinct) < _SAMPLE + 1:
         return None
     return R, inl
 

@@ -464,3 +464,28 @@ def test_default_cap_reaches_the_confidence_below_30_percent_inliers():
     assert required_iterations(0.3, 0.9999) < r.required_iterations <= r.n_iterations < r.max_iterations
     assert r.inliers[inlier].sum() >= 23
     assert _angle_deg(r.R, s.R) < 2.0
+
+
+def test_count_distinct_known_where_the_whole_set_is_distinct():
+    """_count_distinct gives count_distinct_pairs of the subset wherever it skips the count: on
+    all-distinct sets below and above 64 pairs, subsets below and above 64, and with copies
+    (not all distinct: always counted)."""
+    from relori import robust as rb
+    from relori.estimate import count_distinct_pairs
+    g = np.random.default_rng(3)
+    for n in (20, 63, 64, 200):
+        s = synthetic_scene(n, rng=n, noise_px=0.5)
+        L, Rr = s.rays.left, s.rays.right
+        assert count_distinct_pairs(L, Rr) == n
+        for m in (0, 1, 5, 6, 40, 63, 64, 100, n):
+            if m > n:
+                continue
+            mask = np.zeros(n, dtype=bool)
+            mask[g.choice(n, m, replace=False)] = True
+            ref = count_distinct_pairs(L[mask], Rr[mask]) if m else 0
+            assert rb._count_distinct(L, Rr, mask, True) == ref == m
+        # with a near copy (within the tolerance) of a pair: not all distinct, counted
+        L2, Rr2 = np.vstack([L, L[:1] * (1 + 1e-13)]), np.vstack([Rr, Rr[:1]])
+        k = count_distinct_pairs(L2, Rr2)
+        mask = np.ones(n + 1, dtype=bool)
+        assert k == n and rb._count_distinct(L2, Rr2, mask, k == n + 1) == n
