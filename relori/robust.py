@@ -1583,16 +1583,22 @@ def _profile_reach(R, t, L, Rr, vl, vr, rise):
     M = np.zeros((5, 5))
 
     def at(x):
+        """The errors at ``x``, their squared sum, the pose, and what :func:`jacobian` needs."""
         p = W @ x
         R1 = _rodrigues(p[:3]) @ R
         u = t + B0 @ p[3:]
         nu = math.sqrt(float(u @ u))
         t1 = u / nu
         B1 = _tangent_basis(t1)
-        z, J1 = _sampson_jacobian(R1, t1, B1, L, Rr, vl, vr)
+        z, state = _sampson_state(R1, t1, B1, L, Rr, vl, vr)
+        return z, float(z @ z), (state, p, B1, nu), R1, t1
+
+    def jacobian(point):
+        """The Jacobian in ``x`` at a point of :func:`at` (formed only where a step starts)."""
+        state, p, B1, nu = point
         M[:3, :3] = _left_jacobian(p[:3])
         M[3:, 3:] = B1.T @ B0 / nu
-        return z, float(z @ z), J1 @ (M @ W), R1, t1
+        return _state_jacobian(state) @ (M @ W)
 
     outer = _REACH * math.sqrt(rise) * 2.0 ** (np.arange(0, 2 * math.log2(_REACH_MAX) + 1) / 2)
     reach, ext, lowest = 0.0, [0.0, 0.0], (0.0, R, t)
@@ -1607,9 +1613,9 @@ def _profile_reach(R, t, L, Rr, vl, vr, rise):
                 x = np.zeros(5)
                 x[j], x[others] = sign * rho, y * (rho / rho0)     # the last point's offset,
                 rho0 = rho                                          # scaled out: closer to a valley
-                z, S1, Jx, R1, t1 = at(x)
+                z, S1, pt, R1, t1 = at(x)
                 for _ in range(6):        # Gauss-Newton in y, halving a step that does not lower S
-                    Jy = Jx[:, others]
+                    Jy = jacobian(pt)[:, others]
                     g = Jy.T @ z
                     try:
                         dy = -np.linalg.solve(Jy.T @ Jy, g)
@@ -1620,13 +1626,13 @@ def _profile_reach(R, t, L, Rr, vl, vr, rise):
                     for _ in range(4):
                         x2 = x.copy()
                         x2[others] += dy
-                        z2, S2, J2, R2, t2 = at(x2)
+                        z2, S2, pt2, R2, t2 = at(x2)
                         if S2 < S1:
                             break
                         dy = dy / 2
                     if not S2 < S1:
                         break
-                    x, z, S1, Jx, R1, t1 = x2, z2, S2, J2, R2, t2
+                    x, z, S1, pt, R1, t1 = x2, z2, S2, pt2, R2, t2
                 y = x[others]
                 r = S1 - S0
                 if r < lowest[0]:
