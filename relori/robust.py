@@ -279,13 +279,21 @@ def sampson_errors(E, rays_left, rays_right, sigma, sigma_right=None) -> np.ndar
 
 
 def _depths(R, t, L, Rr):
-    """Distances ``alpha`` (left) and ``beta`` (right) with ``beta r = alpha R l + t``."""
+    """Distances ``alpha`` (left) and ``beta`` (right) with ``beta r = alpha R l + t``, unit rays.
+
+    With ``m = R l`` and ``c = m x r``: ``alpha = -(t x r) . c / |c|^2`` and
+    ``beta = -(t x m) . c / |c|^2``; by ``(a x b) . (c x d) = (a . c)(b . d) -
+    (a . d)(b . c)`` and ``|m| = |r| = 1`` the numerators are ``(t . r)(m .
+    r) - t . m`` and ``t . r - (t . m)(m . r)``: three dot products per pair.
+    """
     m = L @ R.T
     c = quat.cross(m, Rr)
     cc = np.einsum("ij,ij->i", c, c)
+    mr = np.einsum("ij,ij->i", m, Rr)
+    tm, tr = m @ t, Rr @ t
     with np.errstate(divide="ignore", invalid="ignore"):
-        alpha = -np.einsum("ij,ij->i", quat.cross(t, Rr), c) / cc
-        beta = -np.einsum("ij,ij->i", quat.cross(t, m), c) / cc
+        alpha = (tr * mr - tm) / cc
+        beta = (tr - tm * mr) / cc
     return alpha, beta
 
 
@@ -344,6 +352,53 @@ def _irls_weights(z, T):
 
 
 # --------------------------------------------------------------------------- local optimisation
+def _sampson_state(R, t, B, L, Rr, vl, vr):
+    """``z`` of :func:`_sampson_jacobian` and what its Jacobian needs (:func:`_state_jacobian`).
+
+    All in the right-handed orthonormal frame ``(t, B_0, B_1)`` of
+    :func:`_tangent_basis` (``Tb``): the components ``P = r^T Tb`` and ``Q =
+    m^T Tb`` (``m = R l``) in two matrix products, ``e = r . (t x m) = P_2 Q_1
+    - P_1 Q_2`` from them.  A trial step of :func:`_gauss_newton` needs only
+    ``z`` at the trial pose; the Jacobian is formed from the returned state
+    when the step is taken.
+    """
+    Tb = np.empty((3, 3))
+    Tb[:, 0], Tb[:, 1:] = t, B
+    P, Q = Rr @ Tb, L @ (R.T @ Tb)
+    rt, mt = P[:, 0], Q[:, 0]
+    e = P[:, 2] * Q[:, 1] - P[:, 1] * Q[:, 2]
+    ee = (vl + vr) * e * e
+    s2 = np.maximum(vl * (1.0 - rt * rt) + vr * (1.0 - mt * mt) - ee, 1e-300)
+    s = np.sqrt(s2)
+    z = e / s
+    return z, (Tb, vl, vr, P, Q, ee, s2, s, z)
+
+
+def _state_jacobian(state):
+    """The Jacobian (m, 5) of :func:`_sampson_jacobian` from a :func:`_sampson_state`.
+
+    With ``dz = de / s - e ds / s^2`` and ``2 s ds = -2 (v_l + v_r) e de - 2
+    v_l (r . t) d(r . t) - 2 v_r (m . t) d(m . t)``: ``dz = a de + (z / s^2)
+    (v_l (r . t) d(r . t) + v_r (m . t) d(m . t))``, ``a = (s^2 + (v_l + v_r)
+    e^2) / s^3``.  The rotation part in the frame ``Tb`` (``t x B_0 = B_1``,
+    ``t x B_1 = -B_0``), turned back by ``Tb^T``.
+    """
+    Tb, vl, vr, P, Q, ee, s2, s, z = state
+    rt, mt = P[:, 0], Q[:, 0]
+    a = (s2 + ee) / (s2 * s)
+    c = z / s2
+    cl, cr = c * vl * rt, c * vr * mt
+    amt = a * mt
+    J = np.empty((len(P), 5))
+    J[:, 0] = amt * rt - a * np.einsum("ij,ij->i", Q, P)    # (m . t) r - (m . r) t, - cr (t x m)
+    J[:, 1] = amt * P[:, 1] + cr * Q[:, 2]
+    J[:, 2] = amt * P[:, 2] - cr * Q[:, 1]
+    J[:, :3] = J[:, :3] @ Tb.T
+    J[:, 3] = a * (Q[:, 2] * rt - mt * P[:, 2]) + cl * P[:, 1] + cr * Q[:, 1]     # (m x r) . B_0
+    J[:, 4] = a * (mt * P[:, 1] - Q[:, 1] * rt) + cl * P[:, 2] + cr * Q[:, 2]
+    return J
+
+
 def _sampson_jacobian(R, t, B, L, Rr, vl, vr):
     """``z`` and its exact Jacobian (m, 5) in ``(omega, tau)`` for ``E = [t]_x R``, unit rays.
 
@@ -354,28 +409,10 @@ def _sampson_jacobian(R, t, B, L, Rr, vl, vr):
     gives ``de = omega . ((m . t) r - (m . r) t) + tau . B^T (m x r)``,
     ``d(r . t)^2 = 2 (r . t) tau . B^T r``, ``d(m . t)^2 = -2 (m . t) omega
     . w + 2 (m . t) tau . B^T m``, and ``dz = de / s - e ds / s^2``.
+    (:func:`_sampson_state`, then :func:`_state_jacobian`.)
     """
-    m = L @ R.T
-    t0, t1, t2 = (float(x) for x in t)
-    w = m @ np.array([[0.0, t2, -t1], [-t2, 0.0, t0], [t1, -t0, 0.0]])     # t x m = m [t]_x^T
-    # components in the right-handed orthonormal frame (t, B_0, B_1) of _tangent_basis: all the
-    # dot products in two matrix products, and m x r, r . (t x m) from them
-    Tb = np.column_stack([t, B])
-    P, Q = Rr @ Tb, m @ Tb
-    rt, mt = P[:, 0], Q[:, 0]
-    e = P[:, 2] * Q[:, 1] - P[:, 1] * Q[:, 2]
-    vs = vl + vr
-    s = np.sqrt(np.maximum(vl * (1.0 - rt * rt) + vr * (1.0 - mt * mt) - vs * e * e, 1e-300))
-    mr = np.einsum("ij,ij->i", Q, P)
-    de = np.empty((len(L), 5))
-    de[:, :3] = mt[:, None] * Rr - mr[:, None] * t
-    de[:, 3] = Q[:, 2] * rt - mt * P[:, 2]                                    # (m x r) . B
-    de[:, 4] = mt * P[:, 1] - Q[:, 1] * rt
-    # 2 s ds = vl d g_l + vr d g_r
-    sds = -(vs * e)[:, None] * de
-    sds[:, :3] += (vr * mt)[:, None] * w
-    sds[:, 3:] -= (vl * rt)[:, None] * P[:, 1:] + (vr * mt)[:, None] * Q[:, 1:]
-    return e / s, (de - (e / s ** 2)[:, None] * sds) / s[:, None]
+    z, state = _sampson_state(R, t, B, L, Rr, vl, vr)
+    return z, _state_jacobian(state)
 
 
 def _perturb(R, t, B, step):
@@ -389,17 +426,20 @@ def _gauss_newton(R, t, L, Rr, vl, vr, weight_fn, iterations):
     Parameters ``(omega, tau)``: ``R <- exp([omega]_x) R``, ``t <- (t + B tau)
     / |..|`` with ``B`` an orthonormal basis of the tangent plane at ``t``;
     the exact Jacobian of ``z`` (:func:`_sampson_jacobian`).  Weights
-    ``weight_fn(z)`` are held fixed within a step.  Returns ``R, t, cost,
-    J^T W J``.
+    ``weight_fn(z)`` are held fixed within a step.  A trial step costs only
+    the errors ``z`` at the trial pose; the Jacobian is formed where a step
+    was taken and another follows.  Returns ``R, t``, the cost ``sum w z^2``
+    and the errors ``z`` there.
     """
     B = _tangent_basis(t)
     z, J = _sampson_jacobian(R, t, B, L, Rr, vl, vr)
     w = weight_fn(z)
     c0 = float(np.sum(w * z * z))
     lam = 1e-4
-    H = (J * w[:, None]).T @ J
-    for _ in range(iterations):
-        g = (J * w[:, None]).T @ z
+    Jw = (J * w[:, None]).T
+    H = Jw @ J
+    for k in range(iterations):
+        g = Jw @ z
         improved = False
         for _ in range(8):
             try:
@@ -408,21 +448,23 @@ def _gauss_newton(R, t, L, Rr, vl, vr, weight_fn, iterations):
                 break
             R1, t1 = _perturb(R, t, B, step)
             B1 = _tangent_basis(t1)
-            z1, J1 = _sampson_jacobian(R1, t1, B1, L, Rr, vl, vr)
+            z1, state = _sampson_state(R1, t1, B1, L, Rr, vl, vr)
             c1 = float(np.sum(w * z1 * z1))
             if c1 <= c0:
                 improved = True
                 rel = (c0 - c1) / max(c0, 1e-300)
-                R, t, B, z, J = R1, t1, B1, z1, J1
+                R, t, B, z = R1, t1, B1, z1
                 w = weight_fn(z)
                 c0 = float(np.sum(w * z * z))
-                H = (J * w[:, None]).T @ J
                 lam = max(lam / 10, 1e-12)
                 break
             lam *= 10
-        if not improved or rel < _GN_REL:
+        if not improved or rel < _GN_REL or k == iterations - 1:
             break
-    return R, t, c0, H
+        J = _state_jacobian(state)
+        Jw = (J * w[:, None]).T
+        H = Jw @ J
+    return R, t, c0, z
 
 
 def _weighted_linear(L, Rr, weights, vl, vr, E_ref):
@@ -738,13 +780,32 @@ class _Prosac:
         return out
 
 
+_PAIRS = tuple(np.triu_indices(_SAMPLE, 1))      # the ten pairs of a subset's five rows
+
+
 def _distinct_rays(L, Rr, S, cos_max=1 - 1e-15):
     """Rows of S whose five left rays and five right rays are pairwise distinct."""
     Ls, Rs = L[S], Rr[S]
-    iu = np.triu_indices(_SAMPLE, 1)
-    cl = np.einsum("kai,kbi->kab", Ls, Ls)[:, iu[0], iu[1]]
-    cr = np.einsum("kai,kbi->kab", Rs, Rs)[:, iu[0], iu[1]]
+    cl = np.einsum("kai,kbi->kab", Ls, Ls)[:, _PAIRS[0], _PAIRS[1]]
+    cr = np.einsum("kai,kbi->kab", Rs, Rs)[:, _PAIRS[0], _PAIRS[1]]
     return (cl.max(axis=1) < cos_max) & (cr.max(axis=1) < cos_max)
+
+
+def _count_distinct(L, Rr, mask, all_distinct):
+    """``count_distinct_pairs(L[mask], Rr[mask])``, without the count where its answer is known.
+
+    ``all_distinct``: every pair of ``L, Rr`` is distinct by that count.  For
+    fewer than 64 pairs it clustered them and found no two cells near, so
+    none are near in a subset either: its count is its size.  For 64 or more
+    every pair had a cell of its own, and a subset of 64 or more is counted
+    by its cells alone: its size again.  Only a subset of fewer than 64 of
+    64 or more pairs is counted (its cells are clustered, and two pairs on
+    either side of a cell boundary may be near).
+    """
+    m = int(np.count_nonzero(mask))
+    if m == 0 or (all_distinct and (len(L) < 64 or m >= 64)):
+        return m
+    return count_distinct_pairs(L[mask], Rr[mask])
 
 
 # --------------------------------------------------------------------------- SPRT
@@ -916,7 +977,8 @@ def robust_orientation(rays_left, rays_right, *, sigma=None, sigma_right=None,
 
     # pairs explained by the best rotation-only model: subsets made only of them are
     # degenerate for the essential matrix (any baseline fits) and are not solved
-    rot = _rotation_ransac(L, Rr, sl, sr, threshold, gen, k=64)
+    rot = _rotation_ransac(L, Rr, sl, sr, threshold, gen, k=64, A=prod[0],
+                           all_distinct=n_distinct == n)
     rot_consistent = None if rot is None else rot[1]
     given_scale = given              # after an estimate of the noise level: as if given
     fac_total = 1.0                  # the estimated noise level in units of the nominal one
@@ -1017,7 +1079,8 @@ def robust_orientation(rays_left, rays_right, *, sigma=None, sigma_right=None,
 
         if best is None:
             timings = {"solve": t_solve, "score": t_score, "local": t_lo}
-            rot = _rotation_ransac(L, Rr, sl, sr, threshold, gen)
+            rot = _rotation_ransac(L, Rr, sl, sr, threshold, gen, A=prod[0],
+                                   all_distinct=n_distinct == n)
             if rot is None:
                 return _failure(-1, "", n, confidence, cap, sl, sr, seed_rec, t_start,
                                 n_iterations=drawn, n_hypotheses=n_hyp, n_rounds=n_rounds,
@@ -1058,7 +1121,7 @@ def robust_orientation(rays_left, rays_right, *, sigma=None, sigma_right=None,
     timings = {"solve": t_solve, "score": t_score, "local": t_lo}
 
     # status: the confidence, then what the inliers can determine
-    distinct = count_distinct_pairs(L[inl], Rr[inl]) if m else 0
+    distinct = _count_distinct(L, Rr, inl, n_distinct == n)
     status, extra = 0, ""
     if not reached:
         status = 1
@@ -1417,7 +1480,9 @@ def _relative_curvature(R, t, L, Rr, vl, vr, h=1e-3):
     num, den = _sampson_parts(_essential(R, t)[None], L, Rr, vl, vr)
     with np.errstate(divide="ignore"):
         sw = np.where(den[0] > 0, 1.0 / np.sqrt(den[0]), 0.0)
-    qs, bs = perturb(quat.from_matrix(R), -t, direction[:3], direction[3:], [-h, 0.0, h])
+    # R is the estimator's own rotation (orthonormal by construction): no check of it
+    qs, bs = perturb(quat.from_matrix(R, atol=np.inf), -t, direction[:3], direction[3:],
+                     [-h, 0.0, h])
     e = _sampson_parts(_essential(quat.to_matrix(qs), -bs), L, Rr, vl, vr)[0] * sw
     s2 = float(np.sum(e[1] ** 2)) / max(m - _SAMPLE, 1)
     d1 = np.linalg.norm(e[2] - e[0]) / (2 * h)
@@ -1445,7 +1510,7 @@ def _flat_extent(R, t, L, Rr, vl, vr, direction, rise, u_max=1.0):
     num, den = _sampson_parts(_essential(R, t)[None], L, Rr, vl, vr)
     with np.errstate(divide="ignore"):
         sw = np.where(den[0] > 0, 1.0 / np.sqrt(den[0]), 0.0)
-    q, b, v = quat.from_matrix(R), -t, direction
+    q, b, v = quat.from_matrix(R, atol=np.inf), -t, direction     # R: as in _relative_curvature
     S0 = float(np.sum((num[0] * sw) ** 2))
 
     def errors_at(u):
@@ -1518,16 +1583,22 @@ def _profile_reach(R, t, L, Rr, vl, vr, rise):
     M = np.zeros((5, 5))
 
     def at(x):
+        """The errors at ``x``, their squared sum, the pose, and what :func:`jacobian` needs."""
         p = W @ x
         R1 = _rodrigues(p[:3]) @ R
         u = t + B0 @ p[3:]
         nu = math.sqrt(float(u @ u))
         t1 = u / nu
         B1 = _tangent_basis(t1)
-        z, J1 = _sampson_jacobian(R1, t1, B1, L, Rr, vl, vr)
+        z, state = _sampson_state(R1, t1, B1, L, Rr, vl, vr)
+        return z, float(z @ z), (state, p, B1, nu), R1, t1
+
+    def jacobian(point):
+        """The Jacobian in ``x`` at a point of :func:`at` (formed only where a step starts)."""
+        state, p, B1, nu = point
         M[:3, :3] = _left_jacobian(p[:3])
         M[3:, 3:] = B1.T @ B0 / nu
-        return z, float(z @ z), J1 @ (M @ W), R1, t1
+        return _state_jacobian(state) @ (M @ W)
 
     outer = _REACH * math.sqrt(rise) * 2.0 ** (np.arange(0, 2 * math.log2(_REACH_MAX) + 1) / 2)
     reach, ext, lowest = 0.0, [0.0, 0.0], (0.0, R, t)
@@ -1542,9 +1613,9 @@ def _profile_reach(R, t, L, Rr, vl, vr, rise):
                 x = np.zeros(5)
                 x[j], x[others] = sign * rho, y * (rho / rho0)     # the last point's offset,
                 rho0 = rho                                          # scaled out: closer to a valley
-                z, S1, Jx, R1, t1 = at(x)
+                z, S1, pt, R1, t1 = at(x)
                 for _ in range(6):        # Gauss-Newton in y, halving a step that does not lower S
-                    Jy = Jx[:, others]
+                    Jy = jacobian(pt)[:, others]
                     g = Jy.T @ z
                     try:
                         dy = -np.linalg.solve(Jy.T @ Jy, g)
@@ -1555,13 +1626,13 @@ def _profile_reach(R, t, L, Rr, vl, vr, rise):
                     for _ in range(4):
                         x2 = x.copy()
                         x2[others] += dy
-                        z2, S2, J2, R2, t2 = at(x2)
+                        z2, S2, pt2, R2, t2 = at(x2)
                         if S2 < S1:
                             break
                         dy = dy / 2
                     if not S2 < S1:
                         break
-                    x, z, S1, Jx, R1, t1 = x2, z2, S2, J2, R2, t2
+                    x, z, S1, pt, R1, t1 = x2, z2, S2, pt2, R2, t2
                 y = x[others]
                 r = S1 - S0
                 if r < lowest[0]:
@@ -1625,8 +1696,12 @@ def _kabsch(L, Rr, w):
     return (U * D[..., None, :]) @ Vt
 
 
-def _rotation_ransac(L, Rr, sl, sr, threshold, gen, k=256):
-    """A rotation explaining at least 6 distinct pairs (two-pair Kabsch hypotheses), or None."""
+def _rotation_ransac(L, Rr, sl, sr, threshold, gen, k=256, A=None, all_distinct=False):
+    """A rotation explaining at least 6 distinct pairs (two-pair Kabsch hypotheses), or None.
+
+    ``A``: the products ``r l^T`` of :func:`_products` when already at hand;
+    ``all_distinct``: every pair of ``L, Rr`` is distinct (:func:`_count_distinct`).
+    """
     n = len(L)
     w = 1.0 / (sl ** 2 + sr ** 2)
     S = gen.integers(0, n, size=(k, 2))
@@ -1634,7 +1709,8 @@ def _rotation_ransac(L, Rr, sl, sr, threshold, gen, k=256):
     if not len(S):
         return None
     Rh = _kabsch(L[S], Rr[S], w[S])
-    c = Rh.reshape(-1, 9) @ _products(L, Rr)[0]        # r . R l, (k, n); |R l x r|^2 = 1 - c^2
+    c = Rh.reshape(-1, 9) @ (_products(L, Rr)[0] if A is None else A)   # r . R l, (k, n)
+                                                   # |R l x r|^2 = 1 - c^2
     ok = (np.maximum(1.0 - c * c, 0.0) * w <= 2.0 * threshold ** 2) & (c > 0)
     i = int(np.argmax(ok.sum(axis=1)))
     inl = ok[i]
@@ -1648,7 +1724,7 @@ def _rotation_ransac(L, Rr, sl, sr, threshold, gen, k=256):
         if np.array_equal(new, inl):
             break
         inl = new
-    if count_distinct_pairs(L[inl], Rr[inl]) < _SAMPLE + 1:
+    if _count_distinct(L, Rr, inl, all_distinct) < _SAMPLE + 1:
         return None
     return R, inl
 

@@ -136,6 +136,46 @@ def test_sampson_jacobian_against_central_differences():
         assert np.max(np.abs(fd - J[:, k])) <= 1e-6 * np.max(np.abs(J[:, k]))
 
 
+def test_gauss_newton_returns_the_errors_and_cost_at_its_pose():
+    """The refinement forms the Jacobian only where a step was taken (a trial step costs the errors
+    alone, _sampson_state): the errors it returns are those of _sampson_jacobian at the returned
+    pose bit for bit, the cost their weighted sum of squares, and the pose the least-squares one."""
+    from relori import robust as rb
+    s = synthetic_scene(60, rng=4, noise_px=0.7)
+    vl = vr = np.full(60, (0.7 / 800) ** 2)
+    L, Rr = s.rays.left, s.rays.right
+    R0 = rb._rodrigues(np.array([0.02, -0.01, 0.01])) @ s.R
+    t0 = -np.asarray(s.b) / np.linalg.norm(s.b) + np.array([0.03, -0.02, 0.01])
+    t0 /= np.linalg.norm(t0)
+    ones = lambda z: np.ones_like(z)  # noqa: E731
+    R, t, c, z = rb._gauss_newton(R0, t0, L, Rr, vl, vr, ones, 20)
+    z_ref, J = rb._sampson_jacobian(R, t, rb._tangent_basis(t), L, Rr, vl, vr)
+    assert np.array_equal(z, z_ref) and c == float(np.sum(z * z))
+    assert np.array_equal(rb._sampson_state(R, t, rb._tangent_basis(t), L, Rr, vl, vr)[0], z_ref)
+    assert np.max(np.abs(J.T @ z)) <= 1e-6 * np.linalg.norm(J) * np.linalg.norm(z)   # stationary
+    # one step from there changes nothing that matters; no step at all leaves the start as given
+    R1, t1, c1, _ = rb._gauss_newton(R, t, L, Rr, vl, vr, ones, 1)
+    assert c1 <= c and np.allclose(R1, R, atol=1e-9)
+    R2, t2, c2, z2 = rb._gauss_newton(R0, t0, L, Rr, vl, vr, ones, 0)
+    assert np.array_equal(R2, R0) and np.array_equal(t2, t0) and c2 == float(np.sum(z2 * z2))
+
+
+def test_depths_solve_the_two_ray_equation():
+    """_depths (three dot products per pair) against the least-squares solution of ``beta r =
+    alpha R l + t`` pair by pair, on a scene and on the same scene behind the cameras (-t)."""
+    from relori import robust as rb
+    s = synthetic_scene(40, rng=5, noise_px=0.0)
+    t = -np.asarray(s.b) / np.linalg.norm(s.b)
+    L, Rr = s.rays.left, s.rays.right
+    for sign in (1.0, -1.0):
+        a, b = rb._depths(s.R, sign * t, L, Rr)
+        for i in range(len(L)):
+            A = np.column_stack([s.R @ L[i], -Rr[i]])
+            ref = np.linalg.lstsq(A, -sign * t, rcond=None)[0]
+            assert np.allclose([a[i], b[i]], ref, rtol=1e-9, atol=1e-12)
+        assert np.all(sign * a > 0) and np.all(sign * b > 0)
+
+
 def test_hypothesis_door_equals_the_batch_solver(monkeypatch):
     """The raw door to the compiled pass (relori.robust._hypotheses) gives, subset by subset and
     bit for bit, the R and t = -b of the positive solutions of solve_five_point_batch; a subset
@@ -424,3 +464,28 @@ def test_default_cap_reaches_the_confidence_below_30_percent_inliers():
     assert required_iterations(0.3, 0.9999) < r.required_iterations <= r.n_iterations < r.max_iterations
     assert r.inliers[inlier].sum() >= 23
     assert _angle_deg(r.R, s.R) < 2.0
+
+
+def test_count_distinct_known_where_the_whole_set_is_distinct():
+    """_count_distinct gives count_distinct_pairs of the subset wherever it skips the count: on
+    all-distinct sets below and above 64 pairs, subsets below and above 64, and with copies
+    (not all distinct: always counted)."""
+    from relori import robust as rb
+    from relori.estimate import count_distinct_pairs
+    g = np.random.default_rng(3)
+    for n in (20, 63, 64, 200):
+        s = synthetic_scene(n, rng=n, noise_px=0.5)
+        L, Rr = s.rays.left, s.rays.right
+        assert count_distinct_pairs(L, Rr) == n
+        for m in (0, 1, 5, 6, 40, 63, 64, 100, n):
+            if m > n:
+                continue
+            mask = np.zeros(n, dtype=bool)
+            mask[g.choice(n, m, replace=False)] = True
+            ref = count_distinct_pairs(L[mask], Rr[mask]) if m else 0
+            assert rb._count_distinct(L, Rr, mask, True) == ref == m
+        # with a near copy (within the tolerance) of a pair: not all distinct, counted
+        L2, Rr2 = np.vstack([L, L[:1] * (1 + 1e-13)]), np.vstack([Rr, Rr[:1]])
+        k = count_distinct_pairs(L2, Rr2)
+        mask = np.ones(n + 1, dtype=bool)
+        assert k == n and rb._count_distinct(L2, Rr2, mask, k == n + 1) == n
