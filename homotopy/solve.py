@@ -613,9 +613,54 @@ def _finite_beyond_waypoints(tw, h, st, inf, last, wps, tracker, opts, quality, 
     # after 24 steps towards the triple root of (x - 1e6)**3 (x + 1), 2.6e-7; only points that are
     # no roots at all (residual of order 1, eco-5's ends near infinity) are ruled out here
     singular = converged & ~hit
+    simple = np.zeros((N, P), dtype=bool)
     if singular.any():
-        singular[singular] = _chart_root(chart, infinity, newton[singular], residual=_EPS ** 0.25)[0]
+        ok, _, _, rc = _chart_root(chart, infinity, newton[singular], residual=_EPS ** 0.25)
+        simple[singular] = ok & (rc <= SIMPLE_CONDITION)
+        singular[singular] = ok
+    if singular.any():   # (a simple root the tests above did not take: the endgame may)
+        singular &= simple | _shared_limits(chart, newton, singular & ~simple, converged, x, ~inf & np.isfinite(res))
     return hit, x, res, cond, steps, singular
+
+
+#: Relative distance (in the chart) within which the Newton limit of a path at infinity must have
+#: another path's Newton limit or end for the endgame to look for a multiple root there: towards
+#: a root of multiplicity k Newton moves by (k - 1) / k of the distance a step, so after
+#: _BEYOND_ITERATIONS = 24 steps from a point at most the root's own distance from it, the k paths'
+#: limits are within ((k - 1) / k)**24 of it: 6e-8, 6e-5, 1e-3 and 0.04 for k = 2, 3, 4, 8
+#: (measured on the far multiple roots of tests/homotopy/test_far_multiple_roots.py: at most
+#: 0.022, for the triple root).
+_SHARED_LIMIT = 0.1
+
+
+def _shared_limits(chart, newton, cand, converged, ends, finished):
+    """Of the candidate paths ``cand`` (N, P) for a multiple root beyond the waypoints (their Newton
+    limits finite roots, not simple ones), those whose
+    Newton limit (``newton``, (N, P, n)) another path of the instance shares: the Newton limit
+    of another ``converged`` path, or the end (``ends``) of a ``finished`` one, within
+    :data:`_SHARED_LIMIT` (relative, the largest over the original coordinates).
+
+    A root of multiplicity k >= 2 is the limit of k paths of a generic start system (Morgan,
+    Sommese and Wampler), so a Newton limit that no other path comes near is no multiple root
+    that paths are on their way to: 133 of the 240 paths at infinity of the (b, q) five-point
+    form (``relori.fivepoint.bq_system``) had Newton limits with small residuals and huge
+    conditions on the near-solutions that go off to infinity, none of them within 0.44 of
+    another, and the endgame that found no limit for each of them tripled the solve time."""
+    keep = np.zeros_like(cand)
+    for i in np.nonzero(cand.any(axis=1))[0]:
+        pool = converged[i] | finished[i]
+        pts = np.where(converged[i][:, None], newton[i], ends[i])
+        with np.errstate(all="ignore"):
+            Z = chart.to_original(pts)
+            size = np.maximum(1.0, np.abs(Z).max(axis=-1))
+            for p in np.nonzero(cand[i])[0]:
+                others = pool.copy()
+                others[p] = False
+                if not others.any():
+                    continue
+                d = np.abs(Z[others] - Z[p]).max(axis=-1) / np.maximum(size[others], size[p])
+                keep[i, p] = bool((d <= _SHARED_LIMIT).any())
+    return keep
 
 
 def _where_it_can_end(h, x, z, cond, t):

@@ -136,3 +136,37 @@ def test_far_distinct_roots_are_counted_apart():
         r = solve(f, seed=seed, start_system="total_degree")
         labels = r.solution_labels()[r.is_success]
         assert len(set(labels.tolist())) == len(labels), (seed, labels)
+
+
+def test_a_newton_limit_no_other_path_comes_near_gets_no_endgame():
+    """The endgame beyond the waypoints is for a multiple root, the limit of several paths: a
+    candidate whose Newton limit has another path's Newton limit or end within _SHARED_LIMIT
+    (relative, in the chart) keeps it, a lone one does not (the (b, q) five-point form's paths to
+    near-solutions at infinity, each given an endgame that found no limit, tripled its solve
+    time); the distance is relative, so the same holds at any scale."""
+    from homotopy.homotopy import homogenize
+    from homotopy.solve import _SHARED_LIMIT, _shared_limits
+    ws = homogenize(parse_system(["x^2 - 2000000*x + 1000000000000", "y - 1"], "x, y"))
+    n = len(ws.homogenizer) + 2
+    for scale in (1.0, 1e6, 1e12):
+        z = np.array([1.0, 2.0]) * scale
+        near = z * (1 + 0.5 * _SHARED_LIMIT)
+        far = z * (1 + 2 * _SHARED_LIMIT)
+        pts = np.zeros((1, 3, n), dtype=complex)
+        for k, w in enumerate((z, near, far)):
+            pts[0, k] = _working(ws, w)
+        assert np.allclose(ws.to_original(pts[0]), [z, near, far])
+        cand = np.array([[True, False, False]])
+        conv = np.array([[True, True, False]])
+        fin = np.array([[False, False, True]])
+        assert _shared_limits(ws, pts, cand, conv, pts, fin).tolist() == [[True, False, False]]
+        conv = np.array([[True, False, False]])          # the near point is no limit nor end
+        assert _shared_limits(ws, pts, cand, conv, pts, fin).tolist() == [[False, False, False]]
+
+
+def _working(ws, z):
+    """A working point of ``ws`` for the original point ``z`` (one homogenising coordinate 1
+    per affine group)."""
+    x = np.ones(len(ws.homogenizer) + len(z), dtype=complex)
+    x[: len(z)] = z
+    return x
