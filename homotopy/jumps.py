@@ -67,6 +67,27 @@ def projective_distance(X, Y, groups) -> np.ndarray:
     return out
 
 
+def relative_distance(Z, W) -> np.ndarray:
+    """Distance of points in affine coordinates relative to their size.
+
+    ``max_j |z_j - w_j| / max(1, ||z||_inf, ||w||_inf)`` over the last axis (broadcast over
+    the others; NaN where a point is not finite).  Far from the origin it tells apart points
+    that :func:`projective_distance` finds close: 1e9 and 1e10 are 1e-9 apart in ``P^1`` and 0.9
+    apart here; near ``|z| = 1`` it is about twice the projective distance of ``(z : 1)``
+    and ``(w : 1)``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> f"{float(relative_distance(np.array([1e6]), np.array([1e6 + 10]))):.1e}"
+    '1.0e-05'
+    """
+    Z, W = np.asarray(Z), np.asarray(W)
+    with np.errstate(invalid="ignore", over="ignore"):
+        size = np.maximum(np.maximum(np.abs(Z).max(axis=-1), np.abs(W).max(axis=-1)), 1.0)
+        return np.abs(Z - W).max(axis=-1) / size
+
+
 @lru_cache(maxsize=256)
 def _group_of(groups, n):
     g = np.zeros(n, dtype=np.int64)

@@ -18,7 +18,7 @@ from enum import Enum
 
 import numpy as np
 
-from .jumps import duplicate_clusters, duplicate_tolerance
+from .jumps import duplicate_clusters, duplicate_tolerance, relative_distance
 
 __all__ = ["PathStatus", "PathResult", "SolveResult"]
 
@@ -239,8 +239,8 @@ class SolveResult:
         """The clusters ``root`` (a label per path) split where their ends are apart in the affine
         chart: far from the origin, points of one affine group close in projective space can be
         distinct roots (1e9 and 1e10 are 1e-9 apart in ``P^1``, ``1e6`` and ``1e6 + 10`` 1e-11).
-        Two ends stay together where ``|z - w| / max(1, |z|, |w|)`` (the largest over the affine
-        variables) is within twice the larger of their tolerances: near ``|z| = 1`` that is the
+        Two ends stay together where their :func:`~homotopy.jumps.relative_distance` over the
+        affine variables is within twice the larger of their tolerances: near ``|z| = 1`` that is the
         projective test (the distance in ``P^1`` of ``(z : 1)`` and ``(w : 1)`` is about
         ``|z - w| / 2`` there), and it is looser nearer the origin, where that one decides."""
         proj = {j for g in self.projective_groups for j in g}
@@ -252,10 +252,7 @@ class SolveResult:
         out = root.copy()
         for c in labels[counts > 1]:
             idx = np.nonzero(mask & (root == c))[0]
-            z = Z[idx]
-            size = np.maximum(1.0, np.abs(z).max(axis=-1))
-            with np.errstate(invalid="ignore"):
-                d = np.abs(z[:, None] - z[None]).max(axis=-1) / np.maximum(size[:, None], size[None])
+            d = relative_distance(Z[idx][:, None], Z[idx][None])
             link = ~(d > 2 * np.maximum(tol[idx][:, None], tol[idx][None]))     # (NaN: kept together)
             lab = idx.copy()
             while True:                          # each end: the smallest path index it is linked to

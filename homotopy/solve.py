@@ -56,7 +56,7 @@ from .cycles import incomplete_cycles
 from .endgame import (EndgameOptions, EndgameResult, _chart_patches, cauchy_endgame, clearly_finite,
                       clearly_finite_thresholds, endgame_start, infinity_valuation, to_chart, valuation_waypoints)
 from .homotopy import MODES, StraightLineHomotopy, WorkingSystem, homogenize, random_gamma, random_patches
-from .jumps import duplicate_clusters, duplicate_tolerance, find_jumps, projective_distance
+from .jumps import duplicate_clusters, duplicate_tolerance, find_jumps, projective_distance, relative_distance
 from .precision import PrecisionOptions, escalate
 from .result import STATUS_CODES, PathStatus, SolveResult
 from .simple_roots import SIMPLE_CONDITION, chart_simple
@@ -638,7 +638,7 @@ def _shared_limits(chart, newton, cand, converged, ends, finished):
     limits finite roots, not simple ones), those whose
     Newton limit (``newton``, (N, P, n)) another path of the instance shares: the Newton limit
     of another ``converged`` path, or the end (``ends``) of a ``finished`` one, within
-    :data:`_SHARED_LIMIT` (relative, the largest over the original coordinates).
+    :data:`_SHARED_LIMIT` (:func:`~homotopy.jumps.relative_distance` in the original coordinates).
 
     A root of multiplicity k >= 2 is the limit of k paths of a generic start system (Morgan,
     Sommese and Wampler), so a Newton limit that no other path comes near is no multiple root
@@ -648,18 +648,12 @@ def _shared_limits(chart, newton, cand, converged, ends, finished):
     another, and the endgame that found no limit for each of them tripled the solve time."""
     keep = np.zeros_like(cand)
     for i in np.nonzero(cand.any(axis=1))[0]:
-        pool = converged[i] | finished[i]
-        pts = np.where(converged[i][:, None], newton[i], ends[i])
+        c, pool = np.nonzero(cand[i])[0], np.nonzero(converged[i] | finished[i])[0]
         with np.errstate(all="ignore"):
-            Z = chart.to_original(pts)
-            size = np.maximum(1.0, np.abs(Z).max(axis=-1))
-            for p in np.nonzero(cand[i])[0]:
-                others = pool.copy()
-                others[p] = False
-                if not others.any():
-                    continue
-                d = np.abs(Z[others] - Z[p]).max(axis=-1) / np.maximum(size[others], size[p])
-                keep[i, p] = bool((d <= _SHARED_LIMIT).any())
+            Z = chart.to_original(np.where(converged[i][:, None], newton[i], ends[i]))
+        d = relative_distance(Z[c][:, None], Z[pool][None])        # (candidates, pool)
+        d[c[:, None] == pool[None]] = np.inf                       # (not itself)
+        keep[i, c] = (d <= _SHARED_LIMIT).any(axis=1)
     return keep
 
 
