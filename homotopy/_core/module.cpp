@@ -217,10 +217,10 @@ struct CheckpointJobs final : hc::JobSource {
 // Lanes as wide as the vectors, two (one 128-bit vector per complex component) or, with
 // 256-bit vectors, four, when every lane gets four paths or more; two otherwise, since a
 // path's lane-mates in a four-lane vector only pay while they have paths to run.  A worker
-// per five paths at most: the ten paths of one five-point instance take 0.79 of their
-// one-worker time on two workers of two lanes (0.88 with four lanes; median ratio over
-// 1,500 instances measured interleaved, 2 cores), but on fewer paths the second thread's
-// wake-up and the wait for its last path cost more than it saves.
+// per five paths at most: the ten paths of one five-point instance on two workers of two
+// lanes took studies/performance.py's one-scene solve from 31.7x PoseLib's time to 28x (same
+// run each), but on fewer paths the second thread's wake-up and the wait for its last path
+// cost more than it saves.
 struct Spread {
     int workers, lanes;
 };
