@@ -271,12 +271,36 @@ void write_state(const hc::PathState& st, int32_t* ik, double* fk) {
 // max(1e-11, 64 eps cond)); an instance is clean when every path is good and no two endpoints,
 // nor an endpoint and an image x[image] of one, coincide (distance below the larger of their
 // max(verdict[2], 64 eps cond)).
+// Most pairs are far apart, and a lower bound settles them without the distance's square
+// roots: with a_j = |x_j|^2 / |x_g|^2 the squared moduli of a point's coordinates relative to
+// its group's, min over phi of |y / |y| - e^(i phi) x / |x|| >= max_j |sqrt(a_j) - sqrt(b_j)|
+// >= max_j |a_j - b_j| / 2 (both roots are at most 1).  A pair whose bound exceeds the
+// tolerance by 1e-12 (far more than the rounding of either computation) is apart; the others
+// get projective_distance, so the verdict is the one the distances alone give.
+void relative_moduli(const hc::Program& P, const cx* x, double* a) {
+    for (int g = 0; g < P.n_groups; ++g) {
+        double s = 0.0;
+        for (int q = P.group_ptr[g]; q < P.group_ptr[g + 1]; ++q) s += hc::norm2(x[P.group_idx[q]]);
+        const double inv = s > 0.0 && std::isfinite(s) ? 1.0 / s : 0.0;
+        for (int q = P.group_ptr[g]; q < P.group_ptr[g + 1]; ++q) {
+            const int j = P.group_idx[q];
+            a[j] = inv > 0.0 ? hc::norm2(x[j]) * inv : NAN;   // NaN: no bound (the distance decides)
+        }
+    }
+}
+
+bool surely_apart(const double* a, const double* b, size_t n, double tol) {
+    double worst = 0.0;
+    for (size_t j = 0; j < n; ++j) worst = std::max(worst, std::fabs(a[j] - b[j]));   // (NaN: not taken)
+    return 0.5 * worst > tol + 1e-12;
+}
+
 void verdicts(const hc::Program& P, const cx* X, size_t N, size_t Pn, const int32_t* I, const double* F,
               const uint8_t* active, const double* v, const int64_t* image, uint8_t* good, uint8_t* clean) {
     const double eps = std::numeric_limits<double>::epsilon();
     const size_t n = P.n, P2 = image ? 2 * Pn : Pn;
     std::vector<cx> pts(P2 * n);
-    std::vector<double> tol(P2);
+    std::vector<double> tol(P2), mod(P2 * n);
     for (size_t i = 0; i < N; ++i) {
         bool ok = true;
         for (size_t p = 0; p < Pn; ++p) {
@@ -294,10 +318,15 @@ void verdicts(const hc::Program& P, const cx* X, size_t N, size_t Pn, const int3
                 for (size_t j = 0; j < n; ++j) pts[(Pn + p) * n + j] = X[k * n + image[j]];
             }
         }
+        if (ok)
+            for (size_t p = 0; p < P2; ++p) relative_moduli(P, pts.data() + p * n, mod.data() + p * n);
         for (size_t p = 0; ok && p < P2; ++p)
-            for (size_t q = 0; ok && q < p; ++q)
-                if (hc::projective_distance(P, pts.data() + q * n, pts.data() + p * n) < std::max(tol[p], tol[q]))
+            for (size_t q = 0; ok && q < p; ++q) {
+                const double t = std::max(tol[p], tol[q]);
+                if (!surely_apart(mod.data() + q * n, mod.data() + p * n, n, t) &&
+                    hc::projective_distance(P, pts.data() + q * n, pts.data() + p * n) < t)
                     ok = false;
+            }
         clean[i] = ok;
     }
 }
@@ -632,8 +661,11 @@ nb::tuple FivePointPlan::run(In<double> left, In<double> right, int threads) con
         double* F = floats.data();
         int32_t* I = ints.data();
         const cx straight[2] = {cx(1.0), cx(0.0)};
-        const int block = 64, n_blocks = static_cast<int>((N + block - 1) / block);
-        const int spread = N * Pn >= 512 ? threads : 1;
+        // blocks of instances for the set-up and the report, one per thread from 8 instances on
+        // (each takes some 40 us: below that, waking a thread costs as much), at most 64
+        const size_t block = std::max<size_t>(1, N >= 8 ? std::min<size_t>(64, (N + threads - 1) / std::max(threads, 1)) : N);
+        const int n_blocks = static_cast<int>((N + block - 1) / block);
+        const int spread = n_blocks > 1 ? threads : 1;
         hc::parallel_for(n_blocks, spread, [&](int blk, int) {
             hc::SpanWork w(k, m);
             std::vector<double> p(k * 9);
@@ -670,12 +702,14 @@ nb::tuple FivePointPlan::run(In<double> left, In<double> right, int threads) con
         const auto t1 = clock::now();
         run_jobs_parallel(P, s, jobs, threads);
         const auto t2 = clock::now();
-        for (size_t kk = 0; kk < N * Pn; ++kk) write_state(states[kk], I + kk * N_INTS, F + kk * N_FLOATS);
-        verdicts(P, X, N, Pn, I, F, act.data(), verdict, image.data(), good.data(), clean.data());
         const double rt = real_tol * 1e-8;
         hc::parallel_for(n_blocks, spread, [&](int blk, int) {
+            const size_t i0 = blk * block, i1 = std::min(N, size_t(blk + 1) * block);
+            for (size_t kk = i0 * Pn; kk < i1 * Pn; ++kk) write_state(states[kk], I + kk * N_INTS, F + kk * N_FLOATS);
+            verdicts(P, X + i0 * Pn * n, i1 - i0, Pn, I + i0 * Pn * N_INTS, F + i0 * Pn * N_FLOATS, act.data() + i0 * Pn,
+                     verdict, image.data(), good.data() + i0 * Pn, clean.data() + i0);
             ReportWork w(n, G, obs);
-            for (size_t i = blk * block; i < std::min(N, size_t(blk + 1) * block); ++i) {
+            for (size_t i = i0; i < i1; ++i) {
                 if (!clean.data()[i]) continue;
                 for (size_t p = 0; p < P2; ++p) {
                     const size_t kk = i * P2 + p, path = i * Pn + (p % Pn);
