@@ -921,7 +921,7 @@ def _parameter_chunk(L, Rr, p, rng, options, seed, certify, digits, real_tol):
     t1 = time.perf_counter()
     clean = st.clean
     N, P = st.code.shape
-    every = bool(clean.all())
+    every = np.count_nonzero(clean) == N
     idx = None if every else np.nonzero(clean)[0]
 
     def pick(a):        # the clean instances' rows (no indexing when every one is clean)
@@ -932,13 +932,12 @@ def _parameter_chunk(L, Rr, p, rng, options, seed, certify, digits, real_tol):
     if k:
         zero = np.zeros(k, dtype=np.int64)
         out = dict(x=pick(st.x), status=None, residual=pick(st.residual), condition=pick(st.condition),
-                   jumps_detected=zero, jumps_repaired=zero, first_pass_distinct=np.full(k, P, dtype=np.int64),
-                   work=pick(st.accepted + st.rejected).sum(axis=1, dtype=np.int64))
+                   jumps_detected=zero, jumps_repaired=zero, first_pass_distinct=zero + P, work=_steps(pick, st))
         report = (pick(st.z), pick(st.is_real), pick(st.observables), pick(st.E), pick(st.positive))
         results = _classify(out, pick(L), pick(Rr), "parameter", seed, certify, digits, real_tol,
                             None if p is None else pick(p), True, report)
         t2 = time.perf_counter()
-        set_up, _, rest = st.seconds / N     # the compiled call's own split; its glue counts as tracking
+        set_up, _, rest = (v / N for v in st.seconds.tolist())   # the compiled call's own split; its glue counts as tracking
         for r in results:
             r.timings.update({"setup": set_up, "track": (t1 - t0) / N - set_up - rest,
                               "classify": rest + (t2 - t1) / k})
@@ -953,6 +952,16 @@ def _parameter_chunk(L, Rr, p, rng, options, seed, certify, digits, real_tol):
     for i, r in zip(bad, others):
         merged[i] = r
     return merged
+
+
+def _steps(pick, st):
+    """Tracker steps (accepted and rejected) of each instance's paths in a fused pass, as an int64
+    array (the clean instances' rows, ``pick``); summed in Python for a few instances, where the
+    reductions over strided views cost more than the sums."""
+    acc, rej = pick(st.accepted), pick(st.rejected)
+    if len(acc) <= 8:
+        return np.array([sum(a) + sum(r) for a, r in zip(acc.tolist(), rej.tolist())], dtype=np.int64)
+    return (acc + rej).sum(axis=1, dtype=np.int64)
 
 
 def solve_five_point(left, right=None, *, seed=None, mode: str = "parameter", certify: bool = False,
@@ -1136,13 +1145,13 @@ def _classify(out, L, Rr, mode, seed, certify, digits, real_tol, p, symmetric, r
         partner = _half_turn_partners(N, P)
         factor = 2
     if all_ok:
-        n_inf = n_failed = np.zeros(N, dtype=np.int64)
-        all_finite = np.ones(N, dtype=bool)
+        n_inf = n_failed = [0] * N
+        all_finite = [True] * N
         names = [_NAMES[_SUCC]] * P
     else:
-        n_inf = (status == _INF).sum(axis=1)
-        n_failed = (~finite).sum(axis=1) - n_inf
-        all_finite = finite.all(axis=1)
+        inf = (status == _INF).sum(axis=1)
+        n_inf, n_failed = inf.tolist(), ((~finite).sum(axis=1) - inf).tolist()
+        all_finite = finite.all(axis=1).tolist()
     jd, jr, fp = out["jumps_detected"].tolist(), out["jumps_repaired"].tolist(), out["first_pass_distinct"].tolist()
     work = out["work"].tolist()
     no_singular = np.zeros(P, dtype=bool)
@@ -1162,7 +1171,7 @@ def _classify(out, L, Rr, mode, seed, certify, digits, real_tol, p, symmetric, r
             is_positive=is_pos[i, sel], is_singular=no_singular.copy() if all_ok else singular[i, sel],
             dual_index=dual, residual=resid[i, sel], condition=cond[i, sel],
             path_status=list(names) if all_ok else [_NAMES[v] for v in status[i].tolist()],
-            n_paths=P, n_at_infinity=int(n_inf[i]), n_failed=int(n_failed[i]),
+            n_paths=P, n_at_infinity=n_inf[i], n_failed=n_failed[i],
             jumps_detected=jd[i] * factor, jumps_repaired=jr[i] * factor, mode=mode, seed=seed,
             first_pass_distinct=fp[i] * factor, n_steps=work[i])
         if certify or digits is not None:
