@@ -683,19 +683,21 @@ def _classify_limits(h, E, eg, ends, opts, infinity, quality, chart, principal_t
     root only if it solves the system to the accuracy of the limit: with ``chart``, its residual
     is within what a point that close to a root can have
     (:meth:`~homotopy.homotopy.WorkingSystem.root_excess`, with the agreement of the endgame's
-    last two estimates, at least 64 eps, as the accuracy), else below ``singular_residual_tol``;
-    and, for a winding number ``c >= 2``, only if the principal part of its loops' samples as a
-    Laurent series in ``s = t**(1/c)`` (``EndgameResult.principal``) is at most ``sqrt(eps)``
-    (:data:`_PRINCIPAL_TOL`).  The limit
+    last two estimates, at least 64 eps, as the accuracy), and, for winding number 1, to the
+    rounding level (:func:`_winding_one_roots`: a near-solution is a root to the estimates'
+    accuracy), else below ``singular_residual_tol``; and, for a winding number ``c >= 2``,
+    only if the principal part of its loops' samples as a Laurent series in ``s = t**(1/c)``
+    (``EndgameResult.principal``) is at most ``sqrt(eps)`` (:data:`_PRINCIPAL_TOL`).  The limit
     of a cycle is analytic in ``s``, so its samples have a principal part only from their errors
     (the corrector leaves ``newton_tol = 1e-11``; the singular limits of the benchmark systems of
     :mod:`homotopy.benchmarks` show at most 3e-12); loops that enclose other branch points, as
     around a double root 1e-3 from a simple one, agree on the mean of the cluster, whose residual
     is tiny, and show a principal part of about the cluster's size times ``(t_b / r)**(1/c)``
     (2e-7 to 6e-5 there, growing as the circle shrinks towards the branch point ``t_b``).  A
-    winding-1 limit is not tested: the singular ends of degenerate five-point instances (five
-    equal rays, on a solution curve) show principal parts above ``sqrt(eps)`` in loops that close
-    at once, and their verdicts, confirmed by the re-tracking, stay as before.
+    winding-1 limit is not tested so (with ``chart`` it must be a root to the rounding level
+    instead): the singular ends of degenerate five-point instances (five equal rays, on a
+    solution curve; no chart) show principal parts above ``sqrt(eps)`` in loops that close at
+    once, and their verdicts, confirmed by the re-tracking, stay as before.
     """
     N, P, n = E.x.shape
     th = opts.threads
@@ -725,6 +727,9 @@ def _classify_limits(h, E, eg, ends, opts, infinity, quality, chart, principal_t
         lim_inf |= unresolved
     if chart is not None:
         sol = excess <= 1.0
+        one = ok_e & ~nons & (E.winding == 1)          # (see _winding_one_roots)
+        if one.any():
+            sol[one] &= _winding_one_roots(chart, xe[one])
     else:
         sol = rese <= opts.singular_residual_tol
     if E.principal is not None:        # loops around a cluster of branch points: its mean, no limit
@@ -739,6 +744,31 @@ def _classify_limits(h, E, eg, ends, opts, infinity, quality, chart, principal_t
     ends["status"][sing] = _SINGULAR
     ends["winding"] = np.where(done, E.winding, ends["winding"])
     return done
+
+
+def _winding_one_roots(chart, x):
+    """Which singular endgame limits of winding number 1 (points (k, n)) are roots to the rounding
+    level: :meth:`~homotopy.homotopy.WorkingSystem.root_excess` at most 1 with the accuracy
+    ``64 eps``, the allowance for the rounding of the evaluation, not the agreement of the
+    endgame's estimates.
+
+    A path whose loops close after one turn is single-valued, and in the generic chart of the
+    homotopy's patches bounded (its projective limit misses a generic hyperplane), so analytic
+    at ``t = 0``: the mean of its samples is its limit up to their errors, which the corrector
+    leaves at its tolerance (1e-11).  Where such a limit is singular it is, on the systems here,
+    a point of a positive-dimensional component, and there the samples' errors lie along the
+    component: the limits of cyclic-4, ``x y = 0`` twice and ``x (x - 1), x (y - 1)`` have a
+    ``root_excess`` at ``64 eps`` of at most 0.01.  A point of a curve of near-solutions is no
+    root at that level, however well the estimates agree: on ``x y = 1`` the system
+    ``x^2 y^2 - 1e-10 x - 1, x y - 1`` (no solution at all) has the relative residual
+    ``1e-10 |x| / 2``, within what the estimates' agreement (1e-11) allows, and 73 times the
+    rounding allowance (seed 5), while its paths go off to infinity below ``t ~ 1e-10`` (the loops'
+    principal part, ``1.2e-11 / r`` relative, grows as the circle shrinks).  An isolated
+    singular root reached by cycles of winding number 1 and known only to the corrector's
+    tolerance would be refused as well (no verdict: the path is re-tracked and may end failed);
+    none of the benchmark systems with singular roots that were measured (decker2,
+    griewank_osborne, ojika2, ojika3, cbms1, kss5, mth191, dz2, x_minus_10_pow8) ends a path so."""
+    return chart.root_excess(x, 64 * _EPS) <= 1.0
 
 
 def _pipeline(h, X0, active, tracker, endgame, opts, infinity, quality=None, image=None, spread=None,
