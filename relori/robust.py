@@ -360,13 +360,15 @@ def _sampson_state(R, t, B, L, Rr, vl, vr):
     m^T Tb`` (``m = R l``) in two matrix products, ``e = r . (t x m) = P_2 Q_1
     - P_1 Q_2`` from them.  A trial step of :func:`_gauss_newton` needs only
     ``z`` at the trial pose; the Jacobian is formed from the returned state
-    when the step is taken.
+    when the step is taken.  Broadcast over leading axes of ``R`` (K, 3, 3),
+    ``t`` (K, 3) and ``B`` (K, 3, 2): then ``z`` is (K, m), for the profiles
+    of :func:`_profile_reach` followed together.
     """
-    Tb = np.empty((3, 3))
-    Tb[:, 0], Tb[:, 1:] = t, B
-    P, Q = Rr @ Tb, L @ (R.T @ Tb)
-    rt, mt = P[:, 0], Q[:, 0]
-    e = P[:, 2] * Q[:, 1] - P[:, 1] * Q[:, 2]
+    Tb = np.empty(np.shape(t)[:-1] + (3, 3))
+    Tb[..., 0], Tb[..., 1:] = t, B
+    P, Q = Rr @ Tb, L @ (np.swapaxes(R, -1, -2) @ Tb)
+    rt, mt = P[..., 0], Q[..., 0]
+    e = P[..., 2] * Q[..., 1] - P[..., 1] * Q[..., 2]
     ee = (vl + vr) * e * e
     s2 = np.maximum(vl * (1.0 - rt * rt) + vr * (1.0 - mt * mt) - ee, 1e-300)
     s = np.sqrt(s2)
@@ -381,21 +383,22 @@ def _state_jacobian(state):
     v_l (r . t) d(r . t) - 2 v_r (m . t) d(m . t)``: ``dz = a de + (z / s^2)
     (v_l (r . t) d(r . t) + v_r (m . t) d(m . t))``, ``a = (s^2 + (v_l + v_r)
     e^2) / s^3``.  The rotation part in the frame ``Tb`` (``t x B_0 = B_1``,
-    ``t x B_1 = -B_0``), turned back by ``Tb^T``.
+    ``t x B_1 = -B_0``), turned back by ``Tb^T``.  (K, m, 5) for a broadcast
+    state.
     """
     Tb, vl, vr, P, Q, ee, s2, s, z = state
-    rt, mt = P[:, 0], Q[:, 0]
+    rt, mt = P[..., 0], Q[..., 0]
     a = (s2 + ee) / (s2 * s)
     c = z / s2
     cl, cr = c * vl * rt, c * vr * mt
     amt = a * mt
-    J = np.empty((len(P), 5))
-    J[:, 0] = amt * rt - a * np.einsum("ij,ij->i", Q, P)    # (m . t) r - (m . r) t, - cr (t x m)
-    J[:, 1] = amt * P[:, 1] + cr * Q[:, 2]
-    J[:, 2] = amt * P[:, 2] - cr * Q[:, 1]
-    J[:, :3] = J[:, :3] @ Tb.T
-    J[:, 3] = a * (Q[:, 2] * rt - mt * P[:, 2]) + cl * P[:, 1] + cr * Q[:, 1]     # (m x r) . B_0
-    J[:, 4] = a * (mt * P[:, 1] - Q[:, 1] * rt) + cl * P[:, 2] + cr * Q[:, 2]
+    J = np.empty(P.shape[:-1] + (5,))
+    J[..., 0] = amt * rt - a * np.einsum("...ij,...ij->...i", Q, P)  # (m . t) r - (m . r) t, - cr (t x m)
+    J[..., 1] = amt * P[..., 1] + cr * Q[..., 2]
+    J[..., 2] = amt * P[..., 2] - cr * Q[..., 1]
+    J[..., :3] = J[..., :3] @ np.swapaxes(Tb, -1, -2)
+    J[..., 3] = a * (Q[..., 2] * rt - mt * P[..., 2]) + cl * P[..., 1] + cr * Q[..., 1]     # (m x r) . B_0
+    J[..., 4] = a * (mt * P[..., 1] - Q[..., 1] * rt) + cl * P[..., 2] + cr * Q[..., 2]
     return J
 
 
@@ -417,7 +420,7 @@ def _sampson_jacobian(R, t, B, L, Rr, vl, vr):
 
 def _perturb(R, t, B, step):
     t1 = t + B @ step[3:]
-    return _rodrigues(step[:3]) @ R, t1 / np.linalg.norm(t1)
+    return _rodrigues(step[:3]) @ R, t1 / math.sqrt(float(t1 @ t1))     # np.linalg.norm's value
 
 
 def _gauss_newton(R, t, L, Rr, vl, vr, weight_fn, iterations):
@@ -1572,6 +1575,10 @@ def _profile_reach(R, t, L, Rr, vl, vr, rise):
     the larger reach, the largest rotation and translation-direction angles
     (rad) of the profile points within ``rise``, and ``(r, R', t')`` of the
     lowest profile point (``r < 0``: a lower minimum nearby).
+
+    The four profiles (:func:`_profile`) are followed together
+    (:func:`_lockstep`): their evaluations of the errors and Jacobians are
+    batched, the rest is each profile's own, as if taken one after another.
     """
     B0 = _tangent_basis(t)
     z0, J = _sampson_jacobian(R, t, B0, L, Rr, vl, vr)
@@ -1580,75 +1587,114 @@ def _profile_reach(R, t, L, Rr, vl, vr, rise):
     if not s[-1] > 0:
         return float("inf"), (float("inf"), float("inf")), (0.0, R, t)
     W = Vt.T / s
-    M = np.zeros((5, 5))
 
-    def at(x):
-        """The errors at ``x``, their squared sum, the pose, and what :func:`jacobian` needs."""
-        p = W @ x
-        R1 = _rodrigues(p[:3]) @ R
-        u = t + B0 @ p[3:]
-        nu = math.sqrt(float(u @ u))
-        t1 = u / nu
-        B1 = _tangent_basis(t1)
+    def at(xs):
+        """The errors at whitened points ``xs``, their squared sums, Jacobians in ``x``, poses.
+
+        The Jacobian is formed with the errors: a profile takes a step from
+        almost every point it evaluates.
+        """
+        ps = [W @ x for x in xs]
+        M = np.zeros((len(xs), 5, 5))
+        R1, t1, B1 = np.empty((len(xs), 3, 3)), np.empty((len(xs), 3)), np.empty((len(xs), 3, 2))
+        for i, p in enumerate(ps):
+            R1[i] = _rodrigues(p[:3]) @ R
+            u = t + B0 @ p[3:]
+            nu = math.sqrt(float(u @ u))
+            t1[i] = u / nu
+            B1[i] = _tangent_basis(t1[i])
+            M[i, :3, :3] = _left_jacobian(p[:3])
+            M[i, 3:, 3:] = B1[i].T @ B0 / nu
         z, state = _sampson_state(R1, t1, B1, L, Rr, vl, vr)
-        return z, float(z @ z), (state, p, B1, nu), R1, t1
-
-    def jacobian(point):
-        """The Jacobian in ``x`` at a point of :func:`at` (formed only where a step starts)."""
-        state, p, B1, nu = point
-        M[:3, :3] = _left_jacobian(p[:3])
-        M[3:, 3:] = B1.T @ B0 / nu
-        return _state_jacobian(state) @ (M @ W)
+        J = _state_jacobian(state) @ (M @ W)
+        return [(z[i], float(z[i] @ z[i]), J[i], R1[i], t1[i]) for i in range(len(xs))]
 
     outer = _REACH * math.sqrt(rise) * 2.0 ** (np.arange(0, 2 * math.log2(_REACH_MAX) + 1) / 2)
+    # along the weakest direction also inside the region, where a bent valley leaves the
+    # ellipsoid before the error reaches the region's edge
+    inner = np.concatenate([[_INNER * math.sqrt(rise)], outer])
+    profiles = _lockstep([_profile(j, sign, inner if j == 4 else outer, rise, S0)
+                          for j in (4, 3) for sign in (1.0, -1.0)], at)
     reach, ext, lowest = 0.0, [0.0, 0.0], (0.0, R, t)
-    for j in (4, 3):
-        others = [i for i in range(5) if i != j]       # the complement of e = +-e_j
-        # along the weakest direction also inside the region, where a bent valley leaves the
-        # ellipsoid before the error reaches the region's edge
-        radii = np.concatenate([[_INNER * math.sqrt(rise)], outer]) if j == 4 else outer
-        for sign in (1.0, -1.0):
-            y, rho0 = np.zeros(4), radii[0]
-            for rho in radii:
-                x = np.zeros(5)
-                x[j], x[others] = sign * rho, y * (rho / rho0)     # the last point's offset,
-                rho0 = rho                                          # scaled out: closer to a valley
-                z, S1, pt, R1, t1 = at(x)
-                for _ in range(6):        # Gauss-Newton in y, halving a step that does not lower S
-                    Jy = jacobian(pt)[:, others]
-                    g = Jy.T @ z
-                    try:
-                        dy = -np.linalg.solve(Jy.T @ Jy, g)
-                    except np.linalg.LinAlgError:
-                        break
-                    if -float(g @ dy) < 0.01 * rise:     # the step would lower S by less: done
-                        break
-                    for _ in range(4):
-                        x2 = x.copy()
-                        x2[others] += dy
-                        z2, S2, pt2, R2, t2 = at(x2)
-                        if S2 < S1:
-                            break
-                        dy = dy / 2
-                    if not S2 < S1:
-                        break
-                    x, z, S1, pt, R1, t1 = x2, z2, S2, pt2, R2, t2
-                y = x[others]
-                r = S1 - S0
-                if r < lowest[0]:
-                    lowest = (r, R1, t1)
-                x2n = float(x @ x)
-                for c in (rise, 4 * rise):
-                    if r <= c:
-                        reach = max(reach, math.sqrt(x2n / c))
-                if r <= rise:
-                    p = W @ x
-                    ext = [max(ext[0], float(np.linalg.norm(p[:3]))),
-                           max(ext[1], float(np.linalg.norm(p[3:])))]
-                else:
-                    if r > 4 * rise:
-                        break
+    for r, x, R1, t1 in (point for points in profiles for point in points):
+        if r < lowest[0]:
+            lowest = (r, R1, t1)
+        x2n = float(x @ x)
+        for c in (rise, 4 * rise):
+            if r <= c:
+                reach = max(reach, math.sqrt(x2n / c))
+        if r <= rise:
+            p = W @ x
+            ext = [max(ext[0], float(np.linalg.norm(p[:3]))),
+                   max(ext[1], float(np.linalg.norm(p[3:])))]
     return max(reach, 1.0), tuple(ext), lowest
+
+
+def _profile(j, sign, radii, rise, S0):
+    """One profile of :func:`_profile_reach`, along ``sign e_j``, as a generator for :func:`_lockstep`.
+
+    Yields a whitened point ``x`` and receives the errors there, their
+    squared sum, their Jacobian in ``x`` and the pose; returns the profile
+    points ``(r, x, R', t')``, ``r = S - S0``, out to the first with ``r > 4
+    rise``.
+    """
+    others = [i for i in range(5) if i != j]       # the complement of e = +-e_j
+    y, rho0, points = np.zeros(4), radii[0], []
+    for rho in radii:
+        x = np.zeros(5)
+        x[j], x[others] = sign * rho, y * (rho / rho0)     # the last point's offset,
+        rho0 = rho                                          # scaled out: closer to a valley
+        z, S1, Jx, R1, t1 = yield x
+        for _ in range(6):        # Gauss-Newton in y, halving a step that does not lower S
+            Jy = Jx[:, others]
+            g = Jy.T @ z
+            try:
+                dy = -np.linalg.solve(Jy.T @ Jy, g)
+            except np.linalg.LinAlgError:
+                break
+            if -float(g @ dy) < 0.01 * rise:     # the step would lower S by less: done
+                break
+            for _ in range(4):
+                x2 = x.copy()
+                x2[others] += dy
+                z2, S2, Jx2, R2, t2 = yield x2
+                if S2 < S1:
+                    break
+                dy = dy / 2
+            if not S2 < S1:
+                break
+            x, z, S1, Jx, R1, t1 = x2, z2, S2, Jx2, R2, t2
+        y = x[others]
+        points.append((S1 - S0, x, R1, t1))
+        if S1 - S0 > 4 * rise:
+            break
+    return points
+
+
+def _lockstep(gens, batched):
+    """Run generators together, answering the requests of all of them in one batched call a round.
+
+    Each generator yields an argument and receives its answer; ``batched``
+    maps a list of arguments to the list of answers.  The Python overhead of
+    the numpy calls on small arrays is paid once a round rather than once
+    per generator.  Returns the generators' return values, in order.
+    """
+    out = [None] * len(gens)
+    pending = {}
+    for i, g in enumerate(gens):
+        try:
+            pending[i] = next(g)
+        except StopIteration as stop:
+            out[i] = stop.value
+    while pending:
+        for i, answer in zip(list(pending), batched(list(pending.values()))):
+            try:
+                pending[i] = gens[i].send(answer)
+            except StopIteration as stop:
+                out[i] = stop.value
+                del pending[i]
+    return out
+
 
 def _second_interpretation(R, t, inl, starts, L, Rr, vl, vr, separation, n_alt=1):
     """The best other pose among the search's runners-up, refined, and its error on the inliers.
