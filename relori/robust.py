@@ -284,17 +284,27 @@ def _depths(R, t, L, Rr):
     With ``m = R l`` and ``c = m x r``: ``alpha = -(t x r) . c / |c|^2`` and
     ``beta = -(t x m) . c / |c|^2``; by ``(a x b) . (c x d) = (a . c)(b . d) -
     (a . d)(b . c)`` and ``|m| = |r| = 1`` the numerators are ``(t . r)(m .
-    r) - t . m`` and ``t . r - (t . m)(m . r)``: three dot products per pair.
+    r) - t . m`` and ``t . r - (t . m)(m . r)``: three dot products per pair
+    (:func:`_depth_numerators`).
     """
-    m = L @ R.T
+    num_a, num_b, m = _depth_numerators(R, t, L, Rr)
     c = quat.cross(m, Rr)
     cc = np.einsum("ij,ij->i", c, c)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return num_a / cc, num_b / cc
+
+
+def _depth_numerators(R, t, L, Rr):
+    """The numerators of :func:`_depths` (and ``m = R l``): the depths' signs, ``|c|^2 >= 0``.
+
+    ``sign * alpha > 0`` exactly when ``sign * numerator > 0``, also where
+    ``|c|^2 = 0`` (an infinite depth of the numerator's sign, or NaN with a
+    zero numerator): a count of pairs in front needs no cross product.
+    """
+    m = L @ R.T
     mr = np.einsum("ij,ij->i", m, Rr)
     tm, tr = m @ t, Rr @ t
-    with np.errstate(divide="ignore", invalid="ignore"):
-        alpha = (tr * mr - tm) / cc
-        beta = (tr - tm * mr) / cc
-    return alpha, beta
+    return tr * mr - tm, tr - tm * mr, m
 
 
 def _decompose(E):
@@ -432,10 +442,26 @@ def _gauss_newton(R, t, L, Rr, vl, vr, weight_fn, iterations):
     ``weight_fn(z)`` are held fixed within a step.  A trial step costs only
     the errors ``z`` at the trial pose; the Jacobian is formed where a step
     was taken and another follows.  Returns ``R, t``, the cost ``sum w z^2``
-    and the errors ``z`` there.
+    and the errors ``z`` there.  (The steps of :func:`_gauss_newton_steps`,
+    one pose evaluated at a time.)
+    """
+    def evaluate(pose):
+        z, state = _sampson_state(*pose, L, Rr, vl, vr)
+        return z, lambda: _state_jacobian(state)
+
+    return _run_alone(_gauss_newton_steps(R, t, weight_fn, iterations), evaluate)
+
+
+def _gauss_newton_steps(R, t, weight_fn, iterations):
+    """The iterations of :func:`_gauss_newton` as a generator, for :func:`_lockstep` or :func:`_run_alone`.
+
+    Yields a pose ``(R, t, B)`` to evaluate and receives its errors ``z``
+    and a callable that forms their Jacobian (called only where a step
+    starts); returns as :func:`_gauss_newton`.
     """
     B = _tangent_basis(t)
-    z, J = _sampson_jacobian(R, t, B, L, Rr, vl, vr)
+    z, jacobian = yield R, t, B
+    J = jacobian()
     w = weight_fn(z)
     c0 = float(np.sum(w * z * z))
     lam = 1e-4
@@ -443,15 +469,16 @@ def _gauss_newton(R, t, L, Rr, vl, vr, weight_fn, iterations):
     H = Jw @ J
     for k in range(iterations):
         g = Jw @ z
+        D = np.diag(np.diag(H) + 1e-300)          # the damping's scale, fixed with H
         improved = False
         for _ in range(8):
             try:
-                step = -np.linalg.solve(H + lam * np.diag(np.diag(H) + 1e-300), g)
+                step = -np.linalg.solve(H + lam * D, g)
             except np.linalg.LinAlgError:
                 break
             R1, t1 = _perturb(R, t, B, step)
             B1 = _tangent_basis(t1)
-            z1, state = _sampson_state(R1, t1, B1, L, Rr, vl, vr)
+            z1, jacobian = yield R1, t1, B1
             c1 = float(np.sum(w * z1 * z1))
             if c1 <= c0:
                 improved = True
@@ -464,10 +491,24 @@ def _gauss_newton(R, t, L, Rr, vl, vr, weight_fn, iterations):
             lam *= 10
         if not improved or rel < _GN_REL or k == iterations - 1:
             break
-        J = _state_jacobian(state)
+        J = jacobian()
         Jw = (J * w[:, None]).T
         H = Jw @ J
     return R, t, c0, z
+
+
+def _evaluate_together(poses, L, Rr, vl, vr):
+    """The answers of :func:`_gauss_newton_steps`'s requests for several poses, in one batch.
+
+    The Jacobians are formed with the errors (a batched call costs about as
+    much as a single one on these few poses).
+    """
+    R = np.array([pose[0] for pose in poses])
+    t = np.array([pose[1] for pose in poses])
+    B = np.array([pose[2] for pose in poses])
+    z, state = _sampson_state(R, t, B, L, Rr, vl, vr)
+    J = _state_jacobian(state)
+    return [(z[i], lambda i=i: J[i]) for i in range(len(poses))]
 
 
 def _weighted_linear(L, Rr, weights, vl, vr, E_ref):
@@ -489,11 +530,11 @@ def _best_decomposition(E, L, Rr):
     """The ``(R, t)`` of :func:`_decompose` with the most pairs in front of both cameras.
 
     ``t`` and ``-t`` share a rotation and have opposite depths, so each
-    rotation's depths are computed once.
+    rotation's depths are computed once (their signs: :func:`_depth_numerators`).
     """
     best, n_best = None, -1
     for R, t in _decompose(E)[::2]:
-        a, b = _depths(R, t, L, Rr)
+        a, b, _ = _depth_numerators(R, t, L, Rr)
         for sign in (1.0, -1.0):
             k = int(np.count_nonzero((sign * a > 0) & (sign * b > 0)))
             if k > n_best:
@@ -551,7 +592,7 @@ def _in_front(R, t, L, Rr, mask):
     """
     if np.count_nonzero(mask) < _SAMPLE:
         return R, t
-    a, b = _depths(R, t, L[mask], Rr[mask])
+    a, b, _ = _depth_numerators(R, t, L[mask], Rr[mask])
     if np.count_nonzero((a > 0) & (b > 0)) * 2 > np.count_nonzero(mask):
         return R, t
     return _best_decomposition(_essential(R, t), L[mask], Rr[mask])
@@ -1480,13 +1521,14 @@ def _relative_curvature(R, t, L, Rr, vl, vr, h=1e-3):
     v = np.linalg.svd(J, full_matrices=False)[2][-1]
     direction = np.concatenate([-B @ v[3:], v[:3]])
     direction /= np.linalg.norm(direction)
-    num, den = _sampson_parts(_essential(R, t)[None], L, Rr, vl, vr)
+    prod = _products(L, Rr)                   # the pairs' products, for both evaluations
+    num, den = _sampson_parts(_essential(R, t)[None], L, Rr, vl, vr, prod)
     with np.errstate(divide="ignore"):
         sw = np.where(den[0] > 0, 1.0 / np.sqrt(den[0]), 0.0)
     # R is the estimator's own rotation (orthonormal by construction): no check of it
     qs, bs = perturb(quat.from_matrix(R, atol=np.inf), -t, direction[:3], direction[3:],
                      [-h, 0.0, h])
-    e = _sampson_parts(_essential(quat.to_matrix(qs), -bs), L, Rr, vl, vr)[0] * sw
+    e = _sampson_parts(_essential(quat.to_matrix(qs), -bs), L, Rr, vl, vr, prod)[0] * sw
     s2 = float(np.sum(e[1] ** 2)) / max(m - _SAMPLE, 1)
     d1 = np.linalg.norm(e[2] - e[0]) / (2 * h)
     d2 = np.linalg.norm(e[2] - 2 * e[1] + e[0]) / (h * h)
@@ -1510,7 +1552,8 @@ def _flat_extent(R, t, L, Rr, vl, vr, direction, rise, u_max=1.0):
     """
     from relori.critical import perturb  # noqa: PLC0415
 
-    num, den = _sampson_parts(_essential(R, t)[None], L, Rr, vl, vr)
+    prod = _products(L, Rr)                   # the pairs' products, for every evaluation
+    num, den = _sampson_parts(_essential(R, t)[None], L, Rr, vl, vr, prod)
     with np.errstate(divide="ignore"):
         sw = np.where(den[0] > 0, 1.0 / np.sqrt(den[0]), 0.0)
     q, b, v = quat.from_matrix(R, atol=np.inf), -t, direction     # R: as in _relative_curvature
@@ -1518,7 +1561,7 @@ def _flat_extent(R, t, L, Rr, vl, vr, direction, rise, u_max=1.0):
 
     def errors_at(u):
         qs, bs = perturb(q, b, v[:3], v[3:], u)
-        return _sampson_parts(_essential(quat.to_matrix(qs), -bs), L, Rr, vl, vr)[0] * sw
+        return _sampson_parts(_essential(quat.to_matrix(qs), -bs), L, Rr, vl, vr, prod)[0] * sw
 
     h = 1e-6
     e = errors_at(np.array([-h, h]))
@@ -1671,6 +1714,16 @@ def _profile(j, sign, radii, rise, S0):
     return points
 
 
+def _run_alone(gen, evaluate):
+    """Run one generator of :func:`_lockstep`'s kind, answering each request with ``evaluate``."""
+    try:
+        request = next(gen)
+        while True:
+            request = gen.send(evaluate(request))
+    except StopIteration as stop:
+        return stop.value
+
+
 def _lockstep(gens, batched):
     """Run generators together, answering the requests of all of them in one batched call a round.
 
@@ -1714,20 +1767,23 @@ def _second_interpretation(R, t, inl, starts, L, Rr, vl, vr, separation, n_alt=1
         ang = np.arccos(np.clip((np.trace(R1.T @ R) - 1) / 2, -1.0, 1.0))
         return ang <= separation and np.arccos(np.clip(t1 @ t, -1.0, 1.0)) <= separation
 
-    out, n_done = None, 0
+    chosen = []
     for R1, t1 in starts:
-        if n_done == n_alt:
+        if len(chosen) == n_alt:
             break
-        if near(R1, t1):
-            continue
-        n_done += 1
-        R1, t1, _, _ = _gauss_newton(R1, t1, L[inl], Rr[inl], vl[inl], vr[inl],
-                                     lambda z: np.ones_like(z), 3)
+        if not near(R1, t1):
+            chosen.append((R1, t1))
+    Li, Ri, vli, vri = L[inl], Rr[inl], vl[inl], vr[inl]
+    # the starts refined together: one batched evaluation of the errors a round
+    refined = _lockstep([_gauss_newton_steps(R1, t1, np.ones_like, 3) for R1, t1 in chosen],
+                        lambda poses: _evaluate_together(poses, Li, Ri, vli, vri))
+    out = None
+    for R1, t1, _, _ in refined:
         # E fixes (R, t) up to the four decompositions: the one with the pairs in front
-        R1, t1 = _best_decomposition(_essential(R1, t1), L[inl], Rr[inl])
+        R1, t1 = _best_decomposition(_essential(R1, t1), Li, Ri)
         if near(R1, t1):                  # back in the basin of (R, t): not another one
             continue
-        S1 = float(np.sum(_sampson(_essential(R1, t1)[None], L[inl], Rr[inl], vl[inl], vr[inl])[0] ** 2))
+        S1 = float(np.sum(_sampson(_essential(R1, t1)[None], Li, Ri, vli, vri)[0] ** 2))
         if out is None or S1 < out[2]:
             out = (R1, t1, S1)
     return out
