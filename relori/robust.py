@@ -1764,8 +1764,9 @@ def _second_interpretation(R, t, inl, starts, L, Rr, vl, vr, separation, n_alt=1
     scores at the five-point solutions favour is a matter of chance.
     """
     def near(R1, t1):
-        ang = np.arccos(np.clip((np.trace(R1.T @ R) - 1) / 2, -1.0, 1.0))
-        return ang <= separation and np.arccos(np.clip(t1 @ t, -1.0, 1.0)) <= separation
+        # the clipping of np.clip on scalars, without its cost (called for every start)
+        ang = np.arccos(min(max((np.trace(R1.T @ R) - 1) / 2, -1.0), 1.0))
+        return ang <= separation and np.arccos(min(max(t1 @ t, -1.0), 1.0)) <= separation
 
     chosen = []
     for R1, t1 in starts:
