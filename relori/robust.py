@@ -1631,16 +1631,18 @@ def _profile_reach(R, t, L, Rr, vl, vr, rise):
         return float("inf"), (float("inf"), float("inf")), (0.0, R, t)
     W = Vt.T / s
 
-    def at(xs):
-        """The errors at whitened points ``xs``, their squared sums, Jacobians in ``x``, poses.
+    def at(requests):
+        """At whitened points ``x``: the squared sums of the errors, the Gauss-Newton steps, the poses.
 
-        The Jacobian is formed with the errors: a profile takes a step from
-        almost every point it evaluates.
+        The step in the offsets ``others`` (``g = J_y^T z`` and ``dy = -(J_y^T
+        J_y)^-1 g``, None where that matrix is singular) is formed with the
+        errors: a profile takes a step from almost every point it evaluates.
         """
-        ps = [W @ x for x in xs]
-        M = np.zeros((len(xs), 5, 5))
-        R1, t1, B1 = np.empty((len(xs), 3, 3)), np.empty((len(xs), 3)), np.empty((len(xs), 3, 2))
-        for i, p in enumerate(ps):
+        K = len(requests)
+        M = np.zeros((K, 5, 5))
+        R1, t1, B1 = np.empty((K, 3, 3)), np.empty((K, 3)), np.empty((K, 3, 2))
+        for i, (x, _) in enumerate(requests):
+            p = W @ x
             R1[i] = _rodrigues(p[:3]) @ R
             u = t + B0 @ p[3:]
             nu = math.sqrt(float(u @ u))
@@ -1649,8 +1651,17 @@ def _profile_reach(R, t, L, Rr, vl, vr, rise):
             M[i, :3, :3] = _left_jacobian(p[:3])
             M[i, 3:, 3:] = B1[i].T @ B0 / nu
         z, state = _sampson_state(R1, t1, B1, L, Rr, vl, vr)
-        J = _state_jacobian(state) @ (M @ W)
-        return [(z[i], float(z[i] @ z[i]), J[i], R1[i], t1[i]) for i in range(len(xs))]
+        Jx = _state_jacobian(state) @ (M @ W)
+        # each point's products on its own copy (a view into a stack can round differently:
+        # BLAS kernels follow the alignment); the solves batched
+        Jy = [Jx[i][:, others] for i, (_, others) in enumerate(requests)]
+        g = [Jy[i].T @ z[i] for i in range(K)]
+        H = np.array([Jy[i].T @ Jy[i] for i in range(K)])
+        try:
+            dy = list(-np.linalg.solve(H, np.array(g)[..., None])[..., 0])
+        except np.linalg.LinAlgError:             # one of them singular: each on its own
+            dy = [_solve_or_none(Hi, gi) for Hi, gi in zip(H, g)]
+        return [(float(z[i] @ z[i]), g[i], dy[i], R1[i], t1[i]) for i in range(K)]
 
     outer = _REACH * math.sqrt(rise) * 2.0 ** (np.arange(0, 2 * math.log2(_REACH_MAX) + 1) / 2)
     # along the weakest direction also inside the region, where a bent valley leaves the
@@ -1676,10 +1687,11 @@ def _profile_reach(R, t, L, Rr, vl, vr, rise):
 def _profile(j, sign, radii, rise, S0):
     """One profile of :func:`_profile_reach`, along ``sign e_j``, as a generator for :func:`_lockstep`.
 
-    Yields a whitened point ``x`` and receives the errors there, their
-    squared sum, their Jacobian in ``x`` and the pose; returns the profile
-    points ``(r, x, R', t')``, ``r = S - S0``, out to the first with ``r > 4
-    rise``.
+    Yields a whitened point ``x`` and the offsets ``others`` and receives
+    the squared sum of the errors there, the Gauss-Newton step in the
+    offsets (:func:`_profile_reach`'s ``at``) and the pose; returns the
+    profile points ``(r, x, R', t')``, ``r = S - S0``, out to the first with
+    ``r > 4 rise``.
     """
     others = [i for i in range(5) if i != j]       # the complement of e = +-e_j
     y, rho0, points = np.zeros(4), radii[0], []
@@ -1687,31 +1699,35 @@ def _profile(j, sign, radii, rise, S0):
         x = np.zeros(5)
         x[j], x[others] = sign * rho, y * (rho / rho0)     # the last point's offset,
         rho0 = rho                                          # scaled out: closer to a valley
-        z, S1, Jx, R1, t1 = yield x
+        S1, g, dy, R1, t1 = yield x, others
         for _ in range(6):        # Gauss-Newton in y, halving a step that does not lower S
-            Jy = Jx[:, others]
-            g = Jy.T @ z
-            try:
-                dy = -np.linalg.solve(Jy.T @ Jy, g)
-            except np.linalg.LinAlgError:
+            if dy is None:                            # a singular normal matrix
                 break
             if -float(g @ dy) < 0.01 * rise:     # the step would lower S by less: done
                 break
             for _ in range(4):
                 x2 = x.copy()
                 x2[others] += dy
-                z2, S2, Jx2, R2, t2 = yield x2
+                S2, g2, dy2, R2, t2 = yield x2, others
                 if S2 < S1:
                     break
                 dy = dy / 2
             if not S2 < S1:
                 break
-            x, z, S1, Jx, R1, t1 = x2, z2, S2, Jx2, R2, t2
+            x, S1, g, dy, R1, t1 = x2, S2, g2, dy2, R2, t2
         y = x[others]
         points.append((S1 - S0, x, R1, t1))
         if S1 - S0 > 4 * rise:
             break
     return points
+
+
+def _solve_or_none(H, g):
+    """``-H^-1 g``, or None for a singular ``H``."""
+    try:
+        return -np.linalg.solve(H, g)
+    except np.linalg.LinAlgError:
+        return None
 
 
 def _run_alone(gen, evaluate):
