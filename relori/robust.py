@@ -500,15 +500,21 @@ def _gauss_newton_steps(R, t, weight_fn, iterations):
 def _evaluate_together(poses, L, Rr, vl, vr):
     """The answers of :func:`_gauss_newton_steps`'s requests for several poses, in one batch.
 
-    The Jacobians are formed with the errors (a batched call costs about as
-    much as a single one on these few poses).
+    The Jacobians are formed together when the first of them is asked for
+    (a batched call costs about as much as a single one on these few poses).
     """
     R = np.array([pose[0] for pose in poses])
     t = np.array([pose[1] for pose in poses])
     B = np.array([pose[2] for pose in poses])
     z, state = _sampson_state(R, t, B, L, Rr, vl, vr)
-    J = _state_jacobian(state)
-    return [(z[i], lambda i=i: J[i]) for i in range(len(poses))]
+    J = []
+
+    def jacobian(i):
+        if not J:                     # the first pose that takes a step forms them all
+            J.append(_state_jacobian(state))
+        return J[0][i]
+
+    return [(z[i], lambda i=i: jacobian(i)) for i in range(len(poses))]
 
 
 def _weighted_linear(L, Rr, weights, vl, vr, E_ref):
@@ -1791,9 +1797,11 @@ def _second_interpretation(R, t, inl, starts, L, Rr, vl, vr, separation, n_alt=1
         if not near(R1, t1):
             chosen.append((R1, t1))
     Li, Ri, vli, vri = L[inl], Rr[inl], vl[inl], vr[inl]
-    # the starts refined together: one batched evaluation of the errors a round
-    refined = _lockstep([_gauss_newton_steps(R1, t1, np.ones_like, 3) for R1, t1 in chosen],
-                        lambda poses: _evaluate_together(poses, Li, Ri, vli, vri))
+    if len(chosen) == 1:              # the usual case: nothing to batch
+        refined = [_gauss_newton(*chosen[0], Li, Ri, vli, vri, np.ones_like, 3)]
+    else:                             # the starts refined together: one evaluation a round
+        refined = _lockstep([_gauss_newton_steps(R1, t1, np.ones_like, 3) for R1, t1 in chosen],
+                            lambda poses: _evaluate_together(poses, Li, Ri, vli, vri))
     out = None
     for R1, t1, _, _ in refined:
         # E fixes (R, t) up to the four decompositions: the one with the pairs in front
