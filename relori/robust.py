@@ -1626,8 +1626,9 @@ def _profile_reach(R, t, L, Rr, vl, vr, rise):
     lowest profile point (``r < 0``: a lower minimum nearby).
 
     The four profiles (:func:`_profile`) are followed together
-    (:func:`_lockstep`): their evaluations of the errors and Jacobians are
-    batched, the rest is each profile's own, as if taken one after another.
+    (:func:`_lockstep`): their evaluations of the errors and Jacobians and
+    their Gauss-Newton solves are batched, the rest is each profile's own,
+    as if taken one after another (the same numbers, bit for bit).
     """
     B0 = _tangent_basis(t)
     z0, J = _sampson_jacobian(R, t, B0, L, Rr, vl, vr)
