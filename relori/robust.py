@@ -284,17 +284,27 @@ def _depths(R, t, L, Rr):
     With ``m = R l`` and ``c = m x r``: ``alpha = -(t x r) . c / |c|^2`` and
     ``beta = -(t x m) . c / |c|^2``; by ``(a x b) . (c x d) = (a . c)(b . d) -
     (a . d)(b . c)`` and ``|m| = |r| = 1`` the numerators are ``(t . r)(m .
-    r) - t . m`` and ``t . r - (t . m)(m . r)``: three dot products per pair.
+    r) - t . m`` and ``t . r - (t . m)(m . r)``: three dot products per pair
+    (:func:`_depth_numerators`).
     """
-    m = L @ R.T
+    num_a, num_b, m = _depth_numerators(R, t, L, Rr)
     c = quat.cross(m, Rr)
     cc = np.einsum("ij,ij->i", c, c)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return num_a / cc, num_b / cc
+
+
+def _depth_numerators(R, t, L, Rr):
+    """The numerators of :func:`_depths` (and ``m = R l``): the depths' signs, ``|c|^2 >= 0``.
+
+    ``sign * alpha > 0`` exactly when ``sign * numerator > 0``, also where
+    ``|c|^2 = 0`` (an infinite depth of the numerator's sign, or NaN with a
+    zero numerator): a count of pairs in front needs no cross product.
+    """
+    m = L @ R.T
     mr = np.einsum("ij,ij->i", m, Rr)
     tm, tr = m @ t, Rr @ t
-    with np.errstate(divide="ignore", invalid="ignore"):
-        alpha = (tr * mr - tm) / cc
-        beta = (tr - tm * mr) / cc
-    return alpha, beta
+    return tr * mr - tm, tr - tm * mr, m
 
 
 def _decompose(E):
@@ -360,13 +370,15 @@ def _sampson_state(R, t, B, L, Rr, vl, vr):
     m^T Tb`` (``m = R l``) in two matrix products, ``e = r . (t x m) = P_2 Q_1
     - P_1 Q_2`` from them.  A trial step of :func:`_gauss_newton` needs only
     ``z`` at the trial pose; the Jacobian is formed from the returned state
-    when the step is taken.
+    when the step is taken.  Broadcast over leading axes of ``R`` (K, 3, 3),
+    ``t`` (K, 3) and ``B`` (K, 3, 2): then ``z`` is (K, m), for the profiles
+    of :func:`_profile_reach` followed together.
     """
-    Tb = np.empty((3, 3))
-    Tb[:, 0], Tb[:, 1:] = t, B
-    P, Q = Rr @ Tb, L @ (R.T @ Tb)
-    rt, mt = P[:, 0], Q[:, 0]
-    e = P[:, 2] * Q[:, 1] - P[:, 1] * Q[:, 2]
+    Tb = np.empty(np.shape(t)[:-1] + (3, 3))
+    Tb[..., 0], Tb[..., 1:] = t, B
+    P, Q = Rr @ Tb, L @ (np.swapaxes(R, -1, -2) @ Tb)
+    rt, mt = P[..., 0], Q[..., 0]
+    e = P[..., 2] * Q[..., 1] - P[..., 1] * Q[..., 2]
     ee = (vl + vr) * e * e
     s2 = np.maximum(vl * (1.0 - rt * rt) + vr * (1.0 - mt * mt) - ee, 1e-300)
     s = np.sqrt(s2)
@@ -381,21 +393,22 @@ def _state_jacobian(state):
     v_l (r . t) d(r . t) - 2 v_r (m . t) d(m . t)``: ``dz = a de + (z / s^2)
     (v_l (r . t) d(r . t) + v_r (m . t) d(m . t))``, ``a = (s^2 + (v_l + v_r)
     e^2) / s^3``.  The rotation part in the frame ``Tb`` (``t x B_0 = B_1``,
-    ``t x B_1 = -B_0``), turned back by ``Tb^T``.
+    ``t x B_1 = -B_0``), turned back by ``Tb^T``.  (K, m, 5) for a broadcast
+    state.
     """
     Tb, vl, vr, P, Q, ee, s2, s, z = state
-    rt, mt = P[:, 0], Q[:, 0]
+    rt, mt = P[..., 0], Q[..., 0]
     a = (s2 + ee) / (s2 * s)
     c = z / s2
     cl, cr = c * vl * rt, c * vr * mt
     amt = a * mt
-    J = np.empty((len(P), 5))
-    J[:, 0] = amt * rt - a * np.einsum("ij,ij->i", Q, P)    # (m . t) r - (m . r) t, - cr (t x m)
-    J[:, 1] = amt * P[:, 1] + cr * Q[:, 2]
-    J[:, 2] = amt * P[:, 2] - cr * Q[:, 1]
-    J[:, :3] = J[:, :3] @ Tb.T
-    J[:, 3] = a * (Q[:, 2] * rt - mt * P[:, 2]) + cl * P[:, 1] + cr * Q[:, 1]     # (m x r) . B_0
-    J[:, 4] = a * (mt * P[:, 1] - Q[:, 1] * rt) + cl * P[:, 2] + cr * Q[:, 2]
+    J = np.empty(P.shape[:-1] + (5,))
+    J[..., 0] = amt * rt - a * np.einsum("...ij,...ij->...i", Q, P)  # (m . t) r - (m . r) t, - cr (t x m)
+    J[..., 1] = amt * P[..., 1] + cr * Q[..., 2]
+    J[..., 2] = amt * P[..., 2] - cr * Q[..., 1]
+    J[..., :3] = J[..., :3] @ np.swapaxes(Tb, -1, -2)
+    J[..., 3] = a * (Q[..., 2] * rt - mt * P[..., 2]) + cl * P[..., 1] + cr * Q[..., 1]     # (m x r) . B_0
+    J[..., 4] = a * (mt * P[..., 1] - Q[..., 1] * rt) + cl * P[..., 2] + cr * Q[..., 2]
     return J
 
 
@@ -417,7 +430,7 @@ def _sampson_jacobian(R, t, B, L, Rr, vl, vr):
 
 def _perturb(R, t, B, step):
     t1 = t + B @ step[3:]
-    return _rodrigues(step[:3]) @ R, t1 / np.linalg.norm(t1)
+    return _rodrigues(step[:3]) @ R, t1 / math.sqrt(float(t1 @ t1))     # np.linalg.norm's value
 
 
 def _gauss_newton(R, t, L, Rr, vl, vr, weight_fn, iterations):
@@ -429,10 +442,26 @@ def _gauss_newton(R, t, L, Rr, vl, vr, weight_fn, iterations):
     ``weight_fn(z)`` are held fixed within a step.  A trial step costs only
     the errors ``z`` at the trial pose; the Jacobian is formed where a step
     was taken and another follows.  Returns ``R, t``, the cost ``sum w z^2``
-    and the errors ``z`` there.
+    and the errors ``z`` there.  (The steps of :func:`_gauss_newton_steps`,
+    one pose evaluated at a time.)
+    """
+    def evaluate(pose):
+        z, state = _sampson_state(*pose, L, Rr, vl, vr)
+        return z, lambda: _state_jacobian(state)
+
+    return _run_alone(_gauss_newton_steps(R, t, weight_fn, iterations), evaluate)
+
+
+def _gauss_newton_steps(R, t, weight_fn, iterations):
+    """The iterations of :func:`_gauss_newton` as a generator, for :func:`_lockstep` or :func:`_run_alone`.
+
+    Yields a pose ``(R, t, B)`` to evaluate and receives its errors ``z``
+    and a callable that forms their Jacobian (called only where a step
+    starts); returns as :func:`_gauss_newton`.
     """
     B = _tangent_basis(t)
-    z, J = _sampson_jacobian(R, t, B, L, Rr, vl, vr)
+    z, jacobian = yield R, t, B
+    J = jacobian()
     w = weight_fn(z)
     c0 = float(np.sum(w * z * z))
     lam = 1e-4
@@ -440,15 +469,16 @@ def _gauss_newton(R, t, L, Rr, vl, vr, weight_fn, iterations):
     H = Jw @ J
     for k in range(iterations):
         g = Jw @ z
+        D = np.diag(np.diag(H) + 1e-300)          # the damping's scale, fixed with H
         improved = False
         for _ in range(8):
             try:
-                step = -np.linalg.solve(H + lam * np.diag(np.diag(H) + 1e-300), g)
+                step = -np.linalg.solve(H + lam * D, g)
             except np.linalg.LinAlgError:
                 break
             R1, t1 = _perturb(R, t, B, step)
             B1 = _tangent_basis(t1)
-            z1, state = _sampson_state(R1, t1, B1, L, Rr, vl, vr)
+            z1, jacobian = yield R1, t1, B1
             c1 = float(np.sum(w * z1 * z1))
             if c1 <= c0:
                 improved = True
@@ -461,10 +491,30 @@ def _gauss_newton(R, t, L, Rr, vl, vr, weight_fn, iterations):
             lam *= 10
         if not improved or rel < _GN_REL or k == iterations - 1:
             break
-        J = _state_jacobian(state)
+        J = jacobian()
         Jw = (J * w[:, None]).T
         H = Jw @ J
     return R, t, c0, z
+
+
+def _evaluate_together(poses, L, Rr, vl, vr):
+    """The answers of :func:`_gauss_newton_steps`'s requests for several poses, in one batch.
+
+    The Jacobians are formed together when the first of them is asked for
+    (a batched call costs about as much as a single one on these few poses).
+    """
+    R = np.array([pose[0] for pose in poses])
+    t = np.array([pose[1] for pose in poses])
+    B = np.array([pose[2] for pose in poses])
+    z, state = _sampson_state(R, t, B, L, Rr, vl, vr)
+    J = []
+
+    def jacobian(i):
+        if not J:                     # the first pose that takes a step forms them all
+            J.append(_state_jacobian(state))
+        return J[0][i]
+
+    return [(z[i], lambda i=i: jacobian(i)) for i in range(len(poses))]
 
 
 def _weighted_linear(L, Rr, weights, vl, vr, E_ref):
@@ -486,11 +536,11 @@ def _best_decomposition(E, L, Rr):
     """The ``(R, t)`` of :func:`_decompose` with the most pairs in front of both cameras.
 
     ``t`` and ``-t`` share a rotation and have opposite depths, so each
-    rotation's depths are computed once.
+    rotation's depths are computed once (their signs: :func:`_depth_numerators`).
     """
     best, n_best = None, -1
     for R, t in _decompose(E)[::2]:
-        a, b = _depths(R, t, L, Rr)
+        a, b, _ = _depth_numerators(R, t, L, Rr)
         for sign in (1.0, -1.0):
             k = int(np.count_nonzero((sign * a > 0) & (sign * b > 0)))
             if k > n_best:
@@ -548,7 +598,7 @@ def _in_front(R, t, L, Rr, mask):
     """
     if np.count_nonzero(mask) < _SAMPLE:
         return R, t
-    a, b = _depths(R, t, L[mask], Rr[mask])
+    a, b, _ = _depth_numerators(R, t, L[mask], Rr[mask])
     if np.count_nonzero((a > 0) & (b > 0)) * 2 > np.count_nonzero(mask):
         return R, t
     return _best_decomposition(_essential(R, t), L[mask], Rr[mask])
@@ -1477,13 +1527,14 @@ def _relative_curvature(R, t, L, Rr, vl, vr, h=1e-3):
     v = np.linalg.svd(J, full_matrices=False)[2][-1]
     direction = np.concatenate([-B @ v[3:], v[:3]])
     direction /= np.linalg.norm(direction)
-    num, den = _sampson_parts(_essential(R, t)[None], L, Rr, vl, vr)
+    prod = _products(L, Rr)                   # the pairs' products, for both evaluations
+    num, den = _sampson_parts(_essential(R, t)[None], L, Rr, vl, vr, prod)
     with np.errstate(divide="ignore"):
         sw = np.where(den[0] > 0, 1.0 / np.sqrt(den[0]), 0.0)
     # R is the estimator's own rotation (orthonormal by construction): no check of it
     qs, bs = perturb(quat.from_matrix(R, atol=np.inf), -t, direction[:3], direction[3:],
                      [-h, 0.0, h])
-    e = _sampson_parts(_essential(quat.to_matrix(qs), -bs), L, Rr, vl, vr)[0] * sw
+    e = _sampson_parts(_essential(quat.to_matrix(qs), -bs), L, Rr, vl, vr, prod)[0] * sw
     s2 = float(np.sum(e[1] ** 2)) / max(m - _SAMPLE, 1)
     d1 = np.linalg.norm(e[2] - e[0]) / (2 * h)
     d2 = np.linalg.norm(e[2] - 2 * e[1] + e[0]) / (h * h)
@@ -1507,7 +1558,8 @@ def _flat_extent(R, t, L, Rr, vl, vr, direction, rise, u_max=1.0):
     """
     from relori.critical import perturb  # noqa: PLC0415
 
-    num, den = _sampson_parts(_essential(R, t)[None], L, Rr, vl, vr)
+    prod = _products(L, Rr)                   # the pairs' products, for every evaluation
+    num, den = _sampson_parts(_essential(R, t)[None], L, Rr, vl, vr, prod)
     with np.errstate(divide="ignore"):
         sw = np.where(den[0] > 0, 1.0 / np.sqrt(den[0]), 0.0)
     q, b, v = quat.from_matrix(R, atol=np.inf), -t, direction     # R: as in _relative_curvature
@@ -1515,7 +1567,7 @@ def _flat_extent(R, t, L, Rr, vl, vr, direction, rise, u_max=1.0):
 
     def errors_at(u):
         qs, bs = perturb(q, b, v[:3], v[3:], u)
-        return _sampson_parts(_essential(quat.to_matrix(qs), -bs), L, Rr, vl, vr)[0] * sw
+        return _sampson_parts(_essential(quat.to_matrix(qs), -bs), L, Rr, vl, vr, prod)[0] * sw
 
     h = 1e-6
     e = errors_at(np.array([-h, h]))
@@ -1572,6 +1624,11 @@ def _profile_reach(R, t, L, Rr, vl, vr, rise):
     the larger reach, the largest rotation and translation-direction angles
     (rad) of the profile points within ``rise``, and ``(r, R', t')`` of the
     lowest profile point (``r < 0``: a lower minimum nearby).
+
+    The four profiles (:func:`_profile`) are followed together
+    (:func:`_lockstep`): their evaluations of the errors and Jacobians and
+    their Gauss-Newton solves are batched, the rest is each profile's own,
+    as if taken one after another (the same numbers, bit for bit).
     """
     B0 = _tangent_basis(t)
     z0, J = _sampson_jacobian(R, t, B0, L, Rr, vl, vr)
@@ -1580,75 +1637,140 @@ def _profile_reach(R, t, L, Rr, vl, vr, rise):
     if not s[-1] > 0:
         return float("inf"), (float("inf"), float("inf")), (0.0, R, t)
     W = Vt.T / s
-    M = np.zeros((5, 5))
 
-    def at(x):
-        """The errors at ``x``, their squared sum, the pose, and what :func:`jacobian` needs."""
-        p = W @ x
-        R1 = _rodrigues(p[:3]) @ R
-        u = t + B0 @ p[3:]
-        nu = math.sqrt(float(u @ u))
-        t1 = u / nu
-        B1 = _tangent_basis(t1)
+    def at(requests):
+        """At whitened points ``x``: the squared sums of the errors, the Gauss-Newton steps, the poses.
+
+        The step in the offsets ``others`` (``g = J_y^T z`` and ``dy = -(J_y^T
+        J_y)^-1 g``, None where that matrix is singular) is formed with the
+        errors: a profile takes a step from almost every point it evaluates.
+        """
+        K = len(requests)
+        M = np.zeros((K, 5, 5))
+        R1, t1, B1 = np.empty((K, 3, 3)), np.empty((K, 3)), np.empty((K, 3, 2))
+        for i, (x, _) in enumerate(requests):
+            p = W @ x
+            R1[i] = _rodrigues(p[:3]) @ R
+            u = t + B0 @ p[3:]
+            nu = math.sqrt(float(u @ u))
+            t1[i] = u / nu
+            B1[i] = _tangent_basis(t1[i])
+            M[i, :3, :3] = _left_jacobian(p[:3])
+            M[i, 3:, 3:] = B1[i].T @ B0 / nu
         z, state = _sampson_state(R1, t1, B1, L, Rr, vl, vr)
-        return z, float(z @ z), (state, p, B1, nu), R1, t1
-
-    def jacobian(point):
-        """The Jacobian in ``x`` at a point of :func:`at` (formed only where a step starts)."""
-        state, p, B1, nu = point
-        M[:3, :3] = _left_jacobian(p[:3])
-        M[3:, 3:] = B1.T @ B0 / nu
-        return _state_jacobian(state) @ (M @ W)
+        Jx = _state_jacobian(state) @ (M @ W)
+        # each point's products on its own copy (a view into a stack can round differently:
+        # BLAS kernels follow the alignment); the solves batched
+        Jy = [Jx[i][:, others] for i, (_, others) in enumerate(requests)]
+        g = [Jy[i].T @ z[i] for i in range(K)]
+        H = np.array([Jy[i].T @ Jy[i] for i in range(K)])
+        try:
+            dy = list(-np.linalg.solve(H, np.array(g)[..., None])[..., 0])
+        except np.linalg.LinAlgError:             # one of them singular: each on its own
+            dy = [_solve_or_none(Hi, gi) for Hi, gi in zip(H, g)]
+        return [(float(z[i] @ z[i]), g[i], dy[i], R1[i], t1[i]) for i in range(K)]
 
     outer = _REACH * math.sqrt(rise) * 2.0 ** (np.arange(0, 2 * math.log2(_REACH_MAX) + 1) / 2)
+    # along the weakest direction also inside the region, where a bent valley leaves the
+    # ellipsoid before the error reaches the region's edge
+    inner = np.concatenate([[_INNER * math.sqrt(rise)], outer])
+    profiles = _lockstep([_profile(j, sign, inner if j == 4 else outer, rise, S0)
+                          for j in (4, 3) for sign in (1.0, -1.0)], at)
     reach, ext, lowest = 0.0, [0.0, 0.0], (0.0, R, t)
-    for j in (4, 3):
-        others = [i for i in range(5) if i != j]       # the complement of e = +-e_j
-        # along the weakest direction also inside the region, where a bent valley leaves the
-        # ellipsoid before the error reaches the region's edge
-        radii = np.concatenate([[_INNER * math.sqrt(rise)], outer]) if j == 4 else outer
-        for sign in (1.0, -1.0):
-            y, rho0 = np.zeros(4), radii[0]
-            for rho in radii:
-                x = np.zeros(5)
-                x[j], x[others] = sign * rho, y * (rho / rho0)     # the last point's offset,
-                rho0 = rho                                          # scaled out: closer to a valley
-                z, S1, pt, R1, t1 = at(x)
-                for _ in range(6):        # Gauss-Newton in y, halving a step that does not lower S
-                    Jy = jacobian(pt)[:, others]
-                    g = Jy.T @ z
-                    try:
-                        dy = -np.linalg.solve(Jy.T @ Jy, g)
-                    except np.linalg.LinAlgError:
-                        break
-                    if -float(g @ dy) < 0.01 * rise:     # the step would lower S by less: done
-                        break
-                    for _ in range(4):
-                        x2 = x.copy()
-                        x2[others] += dy
-                        z2, S2, pt2, R2, t2 = at(x2)
-                        if S2 < S1:
-                            break
-                        dy = dy / 2
-                    if not S2 < S1:
-                        break
-                    x, z, S1, pt, R1, t1 = x2, z2, S2, pt2, R2, t2
-                y = x[others]
-                r = S1 - S0
-                if r < lowest[0]:
-                    lowest = (r, R1, t1)
-                x2n = float(x @ x)
-                for c in (rise, 4 * rise):
-                    if r <= c:
-                        reach = max(reach, math.sqrt(x2n / c))
-                if r <= rise:
-                    p = W @ x
-                    ext = [max(ext[0], float(np.linalg.norm(p[:3]))),
-                           max(ext[1], float(np.linalg.norm(p[3:])))]
-                else:
-                    if r > 4 * rise:
-                        break
+    for r, x, R1, t1 in (point for points in profiles for point in points):
+        if r < lowest[0]:
+            lowest = (r, R1, t1)
+        x2n = float(x @ x)
+        for c in (rise, 4 * rise):
+            if r <= c:
+                reach = max(reach, math.sqrt(x2n / c))
+        if r <= rise:
+            p = W @ x
+            ext = [max(ext[0], float(np.linalg.norm(p[:3]))),
+                   max(ext[1], float(np.linalg.norm(p[3:])))]
     return max(reach, 1.0), tuple(ext), lowest
+
+
+def _profile(j, sign, radii, rise, S0):
+    """One profile of :func:`_profile_reach`, along ``sign e_j``, as a generator for :func:`_lockstep`.
+
+    Yields a whitened point ``x`` and the offsets ``others`` and receives
+    the squared sum of the errors there, the Gauss-Newton step in the
+    offsets (:func:`_profile_reach`'s ``at``) and the pose; returns the
+    profile points ``(r, x, R', t')``, ``r = S - S0``, out to the first with
+    ``r > 4 rise``.
+    """
+    others = [i for i in range(5) if i != j]       # the complement of e = +-e_j
+    y, rho0, points = np.zeros(4), radii[0], []
+    for rho in radii:
+        x = np.zeros(5)
+        x[j], x[others] = sign * rho, y * (rho / rho0)     # the last point's offset,
+        rho0 = rho                                          # scaled out: closer to a valley
+        S1, g, dy, R1, t1 = yield x, others
+        for _ in range(6):        # Gauss-Newton in y, halving a step that does not lower S
+            if dy is None:                            # a singular normal matrix
+                break
+            if -float(g @ dy) < 0.01 * rise:     # the step would lower S by less: done
+                break
+            for _ in range(4):
+                x2 = x.copy()
+                x2[others] += dy
+                S2, g2, dy2, R2, t2 = yield x2, others
+                if S2 < S1:
+                    break
+                dy = dy / 2
+            if not S2 < S1:
+                break
+            x, S1, g, dy, R1, t1 = x2, S2, g2, dy2, R2, t2
+        y = x[others]
+        points.append((S1 - S0, x, R1, t1))
+        if S1 - S0 > 4 * rise:
+            break
+    return points
+
+
+def _solve_or_none(H, g):
+    """``-H^-1 g``, or None for a singular ``H``."""
+    try:
+        return -np.linalg.solve(H, g)
+    except np.linalg.LinAlgError:
+        return None
+
+
+def _run_alone(gen, evaluate):
+    """Run one generator of :func:`_lockstep`'s kind, answering each request with ``evaluate``."""
+    try:
+        request = next(gen)
+        while True:
+            request = gen.send(evaluate(request))
+    except StopIteration as stop:
+        return stop.value
+
+
+def _lockstep(gens, batched):
+    """Run generators together, answering the requests of all of them in one batched call a round.
+
+    Each generator yields an argument and receives its answer; ``batched``
+    maps a list of arguments to the list of answers.  The Python overhead of
+    the numpy calls on small arrays is paid once a round rather than once
+    per generator.  Returns the generators' return values, in order.
+    """
+    out = [None] * len(gens)
+    pending = {}
+    for i, g in enumerate(gens):
+        try:
+            pending[i] = next(g)
+        except StopIteration as stop:
+            out[i] = stop.value
+    while pending:
+        for i, answer in zip(list(pending), batched(list(pending.values()))):
+            try:
+                pending[i] = gens[i].send(answer)
+            except StopIteration as stop:
+                out[i] = stop.value
+                del pending[i]
+    return out
+
 
 def _second_interpretation(R, t, inl, starts, L, Rr, vl, vr, separation, n_alt=1):
     """The best other pose among the search's runners-up, refined, and its error on the inliers.
@@ -1665,23 +1787,29 @@ def _second_interpretation(R, t, inl, starts, L, Rr, vl, vr, separation, n_alt=1
     scores at the five-point solutions favour is a matter of chance.
     """
     def near(R1, t1):
-        ang = np.arccos(np.clip((np.trace(R1.T @ R) - 1) / 2, -1.0, 1.0))
-        return ang <= separation and np.arccos(np.clip(t1 @ t, -1.0, 1.0)) <= separation
+        # the clipping of np.clip on scalars, without its cost (called for every start)
+        ang = np.arccos(min(max((np.trace(R1.T @ R) - 1) / 2, -1.0), 1.0))
+        return ang <= separation and np.arccos(min(max(t1 @ t, -1.0), 1.0)) <= separation
 
-    out, n_done = None, 0
+    chosen = []
     for R1, t1 in starts:
-        if n_done == n_alt:
+        if len(chosen) == n_alt:
             break
-        if near(R1, t1):
-            continue
-        n_done += 1
-        R1, t1, _, _ = _gauss_newton(R1, t1, L[inl], Rr[inl], vl[inl], vr[inl],
-                                     lambda z: np.ones_like(z), 3)
+        if not near(R1, t1):
+            chosen.append((R1, t1))
+    Li, Ri, vli, vri = L[inl], Rr[inl], vl[inl], vr[inl]
+    if len(chosen) == 1:              # the usual case: nothing to batch
+        refined = [_gauss_newton(*chosen[0], Li, Ri, vli, vri, np.ones_like, 3)]
+    else:                             # the starts refined together: one evaluation a round
+        refined = _lockstep([_gauss_newton_steps(R1, t1, np.ones_like, 3) for R1, t1 in chosen],
+                            lambda poses: _evaluate_together(poses, Li, Ri, vli, vri))
+    out = None
+    for R1, t1, _, _ in refined:
         # E fixes (R, t) up to the four decompositions: the one with the pairs in front
-        R1, t1 = _best_decomposition(_essential(R1, t1), L[inl], Rr[inl])
+        R1, t1 = _best_decomposition(_essential(R1, t1), Li, Ri)
         if near(R1, t1):                  # back in the basin of (R, t): not another one
             continue
-        S1 = float(np.sum(_sampson(_essential(R1, t1)[None], L[inl], Rr[inl], vl[inl], vr[inl])[0] ** 2))
+        S1 = float(np.sum(_sampson(_essential(R1, t1)[None], Li, Ri, vli, vri)[0] ** 2))
         if out is None or S1 < out[2]:
             out = (R1, t1, S1)
     return out
