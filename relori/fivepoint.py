@@ -932,7 +932,8 @@ def _parameter_chunk(L, Rr, p, rng, options, seed, certify, digits, real_tol):
     if k:
         zero = np.zeros(k, dtype=np.int64)
         out = dict(x=pick(st.x), status=None, residual=pick(st.residual), condition=pick(st.condition),
-                   jumps_detected=zero, jumps_repaired=zero, first_pass_distinct=zero + P, work=_steps(pick, st))
+                   jumps_detected=zero, jumps_repaired=zero, first_pass_distinct=zero + P,
+                   work=pick(st.accepted + st.rejected).sum(axis=1, dtype=np.int64))
         report = (pick(st.z), pick(st.is_real), pick(st.observables), pick(st.E), pick(st.positive))
         results = _classify(out, pick(L), pick(Rr), "parameter", seed, certify, digits, real_tol,
                             None if p is None else pick(p), True, report)
@@ -952,16 +953,6 @@ def _parameter_chunk(L, Rr, p, rng, options, seed, certify, digits, real_tol):
     for i, r in zip(bad, others):
         merged[i] = r
     return merged
-
-
-def _steps(pick, st):
-    """Tracker steps (accepted and rejected) of each instance's paths in a fused pass, as an int64
-    array (the clean instances' rows, ``pick``); summed in Python for a few instances, where the
-    reductions over strided views cost more than the sums."""
-    acc, rej = pick(st.accepted), pick(st.rejected)
-    if len(acc) <= 8:
-        return np.array([sum(a) + sum(r) for a, r in zip(acc.tolist(), rej.tolist())], dtype=np.int64)
-    return (acc + rej).sum(axis=1, dtype=np.int64)
 
 
 def solve_five_point(left, right=None, *, seed=None, mode: str = "parameter", certify: bool = False,

@@ -449,11 +449,12 @@ def _gauss_newton(R, t, L, Rr, vl, vr, weight_fn, iterations):
         z, state = _sampson_state(*pose, L, Rr, vl, vr)
         return z, lambda: _state_jacobian(state)
 
-    return _run_alone(_gauss_newton_steps(R, t, weight_fn, iterations), evaluate)
+    return _lockstep([_gauss_newton_steps(R, t, weight_fn, iterations)],
+                     lambda poses: [evaluate(pose) for pose in poses])[0]
 
 
 def _gauss_newton_steps(R, t, weight_fn, iterations):
-    """The iterations of :func:`_gauss_newton` as a generator, for :func:`_lockstep` or :func:`_run_alone`.
+    """The iterations of :func:`_gauss_newton` as a generator, for :func:`_lockstep`.
 
     Yields a pose ``(R, t, B)`` to evaluate and receives its errors ``z``
     and a callable that forms their Jacobian (called only where a step
@@ -1735,16 +1736,6 @@ def _solve_or_none(H, g):
         return -np.linalg.solve(H, g)
     except np.linalg.LinAlgError:
         return None
-
-
-def _run_alone(gen, evaluate):
-    """Run one generator of :func:`_lockstep`'s kind, answering each request with ``evaluate``."""
-    try:
-        request = next(gen)
-        while True:
-            request = gen.send(evaluate(request))
-    except StopIteration as stop:
-        return stop.value
 
 
 def _lockstep(gens, batched):

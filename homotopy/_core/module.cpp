@@ -661,9 +661,10 @@ nb::tuple FivePointPlan::run(In<double> left, In<double> right, int threads) con
         double* F = floats.data();
         int32_t* I = ints.data();
         const cx straight[2] = {cx(1.0), cx(0.0)};
-        // blocks of instances for the set-up and the report, one per thread from 8 instances on
-        // (each takes some 40 us: below that, waking a thread costs as much), at most 64
-        const size_t block = std::max<size_t>(1, N >= 8 ? std::min<size_t>(64, (N + threads - 1) / std::max(threads, 1)) : N);
+        // blocks of instances for the set-up and the report: one block below 8 instances (for
+        // fewer, waking a thread costs about what it saves), else one per thread, at most 64
+        const size_t per_thread = (N + threads - 1) / std::max(threads, 1);
+        const size_t block = std::max<size_t>(1, N < 8 ? N : std::min<size_t>(64, per_thread));
         const int n_blocks = static_cast<int>((N + block - 1) / block);
         const int spread = n_blocks > 1 ? threads : 1;
         hc::parallel_for(n_blocks, spread, [&](int blk, int) {
